@@ -1,0 +1,121 @@
+//! Bodies as structure-of-arrays.
+
+use super::V3;
+use crate::scenario::params::Material;
+
+/// The initial state of one body, as generated, read from a file or given in
+/// a scenario.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BodyInit {
+    /// Stable identifier, written to bed files.
+    pub id: u32,
+    pub pos: V3,
+    pub vel: V3,
+    /// Angular velocity [rad/s] (used by the "coulomb" model only).
+    pub omega: V3,
+    pub radius: f64,
+    pub mass: f64,
+    pub material: Material,
+}
+
+/// A set of bodies of one kind (the beads, or the large bodies), one array per
+/// field. Rotation arrays are empty unless the contact model rotates.
+#[derive(Debug, Clone, Default)]
+pub struct Bodies {
+    pub id: Vec<u32>,
+    /// Position at the current time (after a predictor: at t + dt).
+    pub x: Vec<V3>,
+    /// Velocity at the current time.
+    pub v: Vec<V3>,
+    /// Velocity the forces are evaluated with (Beeman's predicted velocity,
+    /// velocity Verlet's half-step velocity).
+    pub vp: Vec<V3>,
+    /// Acceleration at the current time.
+    pub a: Vec<V3>,
+    /// Acceleration one step earlier (Beeman).
+    pub a_prev: Vec<V3>,
+    pub radius: Vec<f64>,
+    pub mass: Vec<f64>,
+    pub inv_mass: Vec<f64>,
+    /// Angular velocity, its force-evaluation copy, angular accelerations.
+    pub w: Vec<V3>,
+    pub wp: Vec<V3>,
+    pub alpha: Vec<V3>,
+    pub alpha_prev: Vec<V3>,
+    /// 1 / (2/5 m R²).
+    pub inv_inertia: Vec<f64>,
+}
+
+impl Bodies {
+    pub fn new(init: &[BodyInit], rotation: bool) -> Self {
+        let n = init.len();
+        let mut b = Bodies {
+            id: init.iter().map(|b| b.id).collect(),
+            x: init.iter().map(|b| b.pos).collect(),
+            v: init.iter().map(|b| b.vel).collect(),
+            vp: init.iter().map(|b| b.vel).collect(),
+            a: vec![V3::zeros(); n],
+            a_prev: vec![V3::zeros(); n],
+            radius: init.iter().map(|b| b.radius).collect(),
+            mass: init.iter().map(|b| b.mass).collect(),
+            inv_mass: init.iter().map(|b| 1.0 / b.mass).collect(),
+            ..Default::default()
+        };
+        if rotation {
+            b.w = init.iter().map(|b| b.omega).collect();
+            b.wp = b.w.clone();
+            b.alpha = vec![V3::zeros(); n];
+            b.alpha_prev = vec![V3::zeros(); n];
+            b.inv_inertia = init
+                .iter()
+                .map(|b| 1.0 / (0.4 * b.mass * b.radius * b.radius))
+                .collect();
+        }
+        b
+    }
+
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    pub fn rotates(&self) -> bool {
+        !self.w.is_empty()
+    }
+
+    /// Back to plain initial states (positions, velocities, spins).
+    pub fn to_init(&self, material: Material) -> Vec<BodyInit> {
+        (0..self.len())
+            .map(|i| BodyInit {
+                id: self.id[i],
+                pos: self.x[i],
+                vel: self.v[i],
+                omega: if self.rotates() {
+                    self.w[i]
+                } else {
+                    V3::zeros()
+                },
+                radius: self.radius[i],
+                mass: self.mass[i],
+                material,
+            })
+            .collect()
+    }
+
+    /// Kinetic energy, translational plus rotational [J], summed in index order.
+    pub fn kinetic_energy(&self) -> f64 {
+        let mut e = 0.0;
+        for i in 0..self.len() {
+            e += 0.5 * self.mass[i] * self.v[i].norm_squared();
+        }
+        if self.rotates() {
+            for i in 0..self.len() {
+                e += 0.5 / self.inv_inertia[i] * self.w[i].norm_squared();
+            }
+        }
+        e
+    }
+}

@@ -1,0 +1,197 @@
+//! Contact laws (SPEC §2, paper eqs. 1–4). The sub-models are chosen once
+//! when the scene is assembled; the force passes are generic over them, so a
+//! model that is not used costs nothing in the step loop.
+
+use super::V3;
+use crate::scenario::params::PairParams;
+
+/// Coefficients of one material pair, as used by the kernels.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PairCoef {
+    pub kn: f64,
+    pub kt: f64,
+    pub gamma: f64,
+    pub mu: f64,
+}
+
+impl From<PairParams> for PairCoef {
+    fn from(p: PairParams) -> Self {
+        PairCoef {
+            kn: p.kn,
+            kt: p.kt,
+            gamma: p.gamma,
+            mu: p.mu,
+        }
+    }
+}
+
+/// A tangential sub-model.
+#[allow(clippy::too_many_arguments)]
+pub trait Tangential: Send + Sync + 'static {
+    /// The model needs per-contact history (shear displacement).
+    const HISTORY: bool;
+    /// The model applies torques and needs angular velocities.
+    const ROTATION: bool;
+    /// Tangential force on body i. `vc` is the relative velocity of the
+    /// contact points (i minus j), `vn` its normal component, `fn_mag` the
+    /// normal force (positive = repulsive), `shear` the contact's history.
+    fn force(
+        c: &PairCoef,
+        xi: f64,
+        fn_mag: f64,
+        n: &V3,
+        vc: &V3,
+        vn: f64,
+        shear: &mut V3,
+        dt: f64,
+    ) -> V3;
+}
+
+/// No tangential force.
+pub struct NoTangential;
+impl Tangential for NoTangential {
+    const HISTORY: bool = false;
+    const ROTATION: bool = false;
+    #[inline(always)]
+    fn force(_: &PairCoef, _: f64, _: f64, _: &V3, _: &V3, _: f64, _: &mut V3, _: f64) -> V3 {
+        V3::zeros()
+    }
+}
+
+/// The paper's history-free sign friction: F_t = −k_t ξ t̂ (SPEC §2).
+pub struct PaperTangential;
+impl Tangential for PaperTangential {
+    const HISTORY: bool = false;
+    const ROTATION: bool = false;
+    #[inline(always)]
+    fn force(c: &PairCoef, xi: f64, _: f64, n: &V3, vc: &V3, vn: f64, _: &mut V3, _: f64) -> V3 {
+        let vt = vc - n * vn;
+        let s = vt.norm_squared();
+        if s > 0.0 {
+            vt * (-c.kt * xi / s.sqrt())
+        } else {
+            V3::zeros()
+        }
+    }
+}
+
+/// Linear history spring capped at μ|F_n| (Cundall–Strack; LAMMPS
+/// `hooke/history` without tangential damping).
+pub struct CoulombTangential;
+impl Tangential for CoulombTangential {
+    const HISTORY: bool = true;
+    const ROTATION: bool = true;
+    #[inline(always)]
+    fn force(
+        c: &PairCoef,
+        _: f64,
+        fn_mag: f64,
+        n: &V3,
+        vc: &V3,
+        vn: f64,
+        shear: &mut V3,
+        dt: f64,
+    ) -> V3 {
+        let vt = vc - n * vn;
+        // Keep the spring in the current tangent plane, then stretch it.
+        let mut s = *shear - n * shear.dot(n) + vt * dt;
+        let mut ft = s * (-c.kt);
+        let cap = c.mu * fn_mag.abs();
+        let f2 = ft.norm_squared();
+        if f2 > cap * cap {
+            ft *= cap / f2.sqrt();
+            s = if c.kt > 0.0 {
+                ft * (-1.0 / c.kt)
+            } else {
+                V3::zeros()
+            };
+        }
+        *shear = s;
+        ft
+    }
+}
+
+/// One contact: force on body i and, for rotating models, n × F_t (the
+/// torque on a body of radius R at this contact is −R n × F_t).
+/// `n` points from j to i, `xi` > 0 is the overlap, `vc` the relative velocity
+/// of the contact points. Normal force (k_n ξ − γ v_n) n (SPEC §2, eq. 1).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub fn contact<T: Tangential, const DAMP: bool, const CLAMP: bool>(
+    c: &PairCoef,
+    xi: f64,
+    n: &V3,
+    vc: &V3,
+    shear: &mut V3,
+    dt: f64,
+) -> (V3, V3) {
+    let vn = vc.dot(n);
+    let mut fn_mag = c.kn * xi;
+    if DAMP {
+        fn_mag -= c.gamma * vn;
+    }
+    if CLAMP && fn_mag < 0.0 {
+        fn_mag = 0.0;
+    }
+    let ft = T::force(c, xi, fn_mag, n, vc, vn, shear, dt);
+    let f = n * fn_mag + ft;
+    let tq = if T::ROTATION {
+        n.cross(&ft)
+    } else {
+        V3::zeros()
+    };
+    (f, tq)
+}
+
+/// Closed forms of the linear spring–dashpot (SPEC §6), for tests and for
+/// the preflight stability table.
+#[derive(Debug, Clone, Copy)]
+pub struct Oscillator {
+    pub omega0: f64,
+    pub beta: f64,
+}
+
+impl Oscillator {
+    pub fn new(kn: f64, gamma: f64, m_eff: f64) -> Self {
+        Oscillator {
+            omega0: (kn / m_eff).sqrt(),
+            beta: gamma / (2.0 * m_eff),
+        }
+    }
+    pub fn zeta(&self) -> f64 {
+        self.beta / self.omega0
+    }
+    pub fn omega(&self) -> f64 {
+        (self.omega0 * self.omega0 - self.beta * self.beta).sqrt()
+    }
+    /// Contact duration, unclamped (ends at ξ = 0).
+    pub fn contact_time(&self) -> f64 {
+        std::f64::consts::PI / self.omega()
+    }
+    /// Restitution coefficient, unclamped.
+    pub fn restitution(&self) -> f64 {
+        (-self.beta * self.contact_time()).exp()
+    }
+    /// Clamped contact (F_n ≥ 0): ends when k ξ = γ ξ' with ξ' < 0, i.e. when
+    /// ξ'/ξ = −ω0²/(2β). Returns (duration, restitution).
+    pub fn clamped(&self) -> (f64, f64) {
+        // ξ(t) = A e^{−βt} sin ωt ; ξ' = A e^{−βt}(ω cos ωt − β sin ωt).
+        // Force zero: ω0² sin ωt + 2β(ω cos ωt − β sin ωt) = 0
+        //  ⇒ tan ωt = −2βω / (ω0² − 2β²), with ωt in (π/2, π] when ω0² > 2β².
+        let (w, b, w0) = (self.omega(), self.beta, self.omega0);
+        let mut phase = (-2.0 * b * w).atan2(w0 * w0 - 2.0 * b * b);
+        if phase <= 0.0 {
+            phase += std::f64::consts::PI;
+        }
+        let t = phase / w;
+        // velocity ratio |ξ'(t)| / ξ'(0)
+        let e = ((-b * t).exp() * (w * (w * t).cos() - b * (w * t).sin()) / w).abs();
+        (t, e)
+    }
+    /// Largest overlap for an impact at speed v0.
+    pub fn max_overlap(&self, v0: f64) -> f64 {
+        let z = self.zeta();
+        let s = (1.0 - z * z).sqrt();
+        v0 / self.omega0 * (-z / s * (s / z).atan()).exp()
+    }
+}

@@ -1,0 +1,23 @@
+//! The DEM engine: bodies, contact laws, neighbour search, integrators, stop
+//! rules and observables. Nothing here knows about TOML, Polars or files: it
+//! takes a resolved [`Params`](crate::scenario::Params) and initial bodies, and
+//! reports samples to a [`Sink`].
+
+pub mod bodies;
+pub mod contact;
+pub mod generate;
+pub mod neighbor;
+pub mod observe;
+pub mod run;
+pub mod world;
+
+pub use bodies::{Bodies, BodyInit};
+pub use observe::{Obs, Phase, Sample};
+pub use run::{
+    EngineError, PhaseOutcome, RunOutcome, Sink, StopReason, prepare_bed, settle_phase, shot_phase,
+    simulate,
+};
+pub use world::World;
+
+/// The vector type of the engine.
+pub type V3 = nalgebra::Vector3<f64>;

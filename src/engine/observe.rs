@@ -1,0 +1,54 @@
+//! Observables (SPEC §5, issue 2 item 6): one sample per `output.sample_every`.
+
+/// Simulation phase.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Phase {
+    Settle,
+    Shot,
+}
+
+impl Phase {
+    pub fn name(self) -> &'static str {
+        match self {
+            Phase::Settle => "settle",
+            Phase::Shot => "shot",
+        }
+    }
+}
+
+/// Ball observables; present only when the scene has a ball.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BallObs {
+    /// |v| [m/s].
+    pub speed: f64,
+    /// Centre height [m].
+    pub z: f64,
+    /// Bed surface before impact minus the ball's lowest point [m].
+    pub depth: Option<f64>,
+}
+
+/// The observables of one state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Obs {
+    /// Time of the state since the phase started [s].
+    pub t: f64,
+    /// Beads + ball, translational + rotational [J].
+    pub kinetic_energy: f64,
+    /// Gravitational, relative to z = 0 [J].
+    pub potential_energy: f64,
+    /// Σ ½ k_n ξ² over contacts [J].
+    pub elastic_energy: f64,
+    /// Largest ξ / smaller diameter over all contacts.
+    pub max_overlap_ratio: f64,
+    /// Contacts, walls included.
+    pub contacts: u64,
+    pub ball: Option<BallObs>,
+}
+
+/// One row of a run's series.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    pub phase: Phase,
+    pub obs: Obs,
+}

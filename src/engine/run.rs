@@ -1,0 +1,397 @@
+//! Phases and stop rules (SPEC §4): settle the bed, fire the ball, stop on the
+//! first rule that fires, and say which one did.
+
+use super::V3;
+use super::bodies::BodyInit;
+use super::generate::{BedError, generate_bed};
+use super::observe::{Phase, Sample};
+use super::world::{Model, World};
+use crate::scenario::params::{Material, Params};
+
+/// Why a phase ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StopReason {
+    /// Kinetic energy below the threshold.
+    Settled,
+    /// Kinetic energy changed less than the threshold over one window.
+    Stagnant,
+    /// A body left the box.
+    Escaped,
+    /// The phase hit its maximum time.
+    TimeLimit,
+    /// The runtime guard fired (non-finite state or overlap too large).
+    Unstable,
+}
+
+impl StopReason {
+    pub fn name(self) -> &'static str {
+        match self {
+            StopReason::Settled => "settled",
+            StopReason::Stagnant => "stagnant",
+            StopReason::Escaped => "escaped",
+            StopReason::TimeLimit => "time_limit",
+            StopReason::Unstable => "unstable",
+        }
+    }
+}
+
+/// How one phase ended.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PhaseOutcome {
+    pub phase: Phase,
+    pub reason: StopReason,
+    /// Phase time when the rule fired [s].
+    pub time: f64,
+    pub steps: u64,
+    /// Human-readable detail (which body escaped, which guard fired).
+    pub detail: String,
+}
+
+/// The outcome of a whole run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunOutcome {
+    pub settle: Option<PhaseOutcome>,
+    pub shot: Option<PhaseOutcome>,
+    /// Body-steps advanced, all phases.
+    pub particle_steps: u64,
+}
+
+/// Errors of the engine.
+#[derive(Debug, thiserror::Error)]
+pub enum EngineError {
+    #[error(transparent)]
+    Bed(#[from] BedError),
+    #[error("the scene has no bodies")]
+    Empty,
+}
+
+/// Where a run reports what it sees. Every method has a default that ignores it.
+pub trait Sink {
+    fn sample(&mut self, _s: &Sample) {}
+    /// A full-state frame (only when `output.trajectory_every` is set).
+    fn frame(&mut self, _phase: Phase, _w: &World) {}
+    /// Called at every stop-rule check.
+    fn progress(&mut self, _phase: Phase, _t: f64) {}
+}
+
+/// A sink that keeps samples in memory.
+#[derive(Debug, Default)]
+pub struct Collect {
+    pub samples: Vec<Sample>,
+}
+
+impl Sink for Collect {
+    fn sample(&mut self, s: &Sample) {
+        self.samples.push(*s);
+    }
+}
+
+fn steps_for(interval: f64, dt: f64) -> u64 {
+    ((interval / dt).round() as u64).max(1)
+}
+
+/// Stop-rule constants of one phase.
+struct Rules {
+    min_time: f64,
+    max_time: f64,
+    ke_threshold: f64,
+    delta_threshold: f64,
+    window: u64,
+}
+
+/// Run `w` until a stop rule fires.
+fn run_phase(
+    w: &mut World,
+    p: &Params,
+    phase: Phase,
+    rules: Rules,
+    surface: Option<f64>,
+    sink: &mut dyn Sink,
+) -> PhaseOutcome {
+    let dt = w.model.dt;
+    let sample_every = steps_for(p.output.sample_every, dt);
+    let frame_every = p.output.trajectory_every.map(|t| steps_for(t, dt));
+    let max_steps = (rules.max_time / dt).round() as u64;
+    let emit = |w: &World, sink: &mut dyn Sink| {
+        sink.sample(&Sample {
+            phase,
+            obs: w.observe(surface),
+        })
+    };
+    emit(w, sink);
+    if frame_every.is_some() {
+        sink.frame(phase, w);
+    }
+    let mut ke_prev = w.observe(surface).kinetic_energy;
+    let end = |w: &World, reason, detail: String| PhaseOutcome {
+        phase,
+        reason,
+        time: w.time,
+        steps: w.counters.steps,
+        detail,
+    };
+    loop {
+        w.step();
+        let s = w.counters.steps;
+        if s.is_multiple_of(sample_every) {
+            // Runtime guard: a blowing-up state is flagged, never stored.
+            let o = w.observe(surface);
+            if !o.kinetic_energy.is_finite() {
+                return end(w, StopReason::Unstable, "non-finite kinetic energy".into());
+            }
+            sink.sample(&Sample { phase, obs: o });
+        }
+        if frame_every.is_some_and(|f| s.is_multiple_of(f)) {
+            sink.frame(phase, w);
+        }
+        let at_end = s >= max_steps;
+        if s.is_multiple_of(rules.window) || at_end {
+            sink.progress(phase, w.time);
+            let o = w.observe(surface);
+            let ke = o.kinetic_energy;
+            if !ke.is_finite() {
+                return end(w, StopReason::Unstable, "non-finite kinetic energy".into());
+            }
+            if o.max_overlap_ratio > p.stop.max_overlap_ratio {
+                return end(
+                    w,
+                    StopReason::Unstable,
+                    format!(
+                        "overlap reached {:.3} of a diameter (stop.max_overlap_ratio = {})",
+                        o.max_overlap_ratio, p.stop.max_overlap_ratio
+                    ),
+                );
+            }
+            if let Some(what) = w.escaped(p.container.escape_height) {
+                return end(w, StopReason::Escaped, what);
+            }
+            if w.time >= rules.min_time - 0.5 * dt {
+                if ke < rules.ke_threshold {
+                    return end(
+                        w,
+                        StopReason::Settled,
+                        format!("kinetic energy {ke:.3e} J < {}", rules.ke_threshold),
+                    );
+                }
+                if (ke - ke_prev).abs() < rules.delta_threshold {
+                    return end(
+                        w,
+                        StopReason::Stagnant,
+                        format!(
+                            "kinetic energy changed by {:.3e} J over {} steps",
+                            (ke - ke_prev).abs(),
+                            rules.window
+                        ),
+                    );
+                }
+            }
+            ke_prev = ke;
+            if at_end {
+                return end(
+                    w,
+                    StopReason::TimeLimit,
+                    format!("reached {} s", rules.max_time),
+                );
+            }
+        }
+    }
+}
+
+/// The initial bodies of a run: explicit `[[bodies]]`, a bed given by the
+/// caller (read from a file), or a generated bed.
+pub fn initial_bodies(
+    p: &Params,
+    bed: Option<Vec<BodyInit>>,
+) -> Result<Vec<BodyInit>, EngineError> {
+    if !p.bodies.is_empty() {
+        return Ok(p
+            .bodies
+            .iter()
+            .enumerate()
+            .map(|(k, b)| BodyInit {
+                id: k as u32 + 1,
+                pos: V3::from(b.pos),
+                vel: V3::from(b.vel),
+                omega: V3::zeros(),
+                radius: 0.5 * b.diameter,
+                mass: b.mass,
+                material: b.material,
+            })
+            .collect());
+    }
+    match bed {
+        Some(b) => Ok(b),
+        None => Ok(generate_bed(p, p.seed)?),
+    }
+}
+
+/// A bed ready for the shot: its bodies after settling, with the settle
+/// samples and outcome (none when the settle phase is off).
+#[derive(Debug, Clone)]
+pub struct PreparedBed {
+    pub bodies: Vec<BodyInit>,
+    pub samples: Vec<Sample>,
+    pub outcome: Option<PhaseOutcome>,
+    pub particle_steps: u64,
+}
+
+/// Phase 1: settle the bed of `p` (SPEC §4).
+pub fn settle_phase(p: &Params, bodies: Vec<BodyInit>, sink: &mut dyn Sink) -> PreparedBed {
+    let model = Model::from_params(p);
+    let beads = bodies
+        .iter()
+        .filter(|b| b.material == Material::Bead)
+        .count();
+    if !p.settle.enabled || beads == 0 {
+        return PreparedBed {
+            bodies,
+            samples: Vec::new(),
+            outcome: None,
+            particle_steps: 0,
+        };
+    }
+    let mut w = World::new(model, &bodies);
+    let mut tee = Tee {
+        inner: sink,
+        kept: Vec::new(),
+    };
+    let s = &p.settle;
+    let out = run_phase(
+        &mut w,
+        p,
+        Phase::Settle,
+        Rules {
+            min_time: s.min_time,
+            max_time: s.max_time,
+            ke_threshold: s.ke_threshold,
+            delta_threshold: s.delta_threshold,
+            window: s.window_steps as u64,
+        },
+        None,
+        &mut tee,
+    );
+    let mut all = w.beads.to_init(Material::Bead);
+    all.extend(w.large.to_init(Material::Ball));
+    PreparedBed {
+        bodies: all,
+        samples: tee.kept,
+        particle_steps: out.steps * w.len() as u64,
+        outcome: Some(out),
+    }
+}
+
+struct Tee<'a> {
+    inner: &'a mut dyn Sink,
+    kept: Vec<Sample>,
+}
+
+impl Sink for Tee<'_> {
+    fn sample(&mut self, s: &Sample) {
+        self.kept.push(*s);
+        self.inner.sample(s);
+    }
+    fn frame(&mut self, phase: Phase, w: &World) {
+        self.inner.frame(phase, w);
+    }
+    fn progress(&mut self, phase: Phase, t: f64) {
+        self.inner.progress(phase, t);
+    }
+}
+
+/// Generate (or take) and settle the bed of `p`.
+pub fn prepare_bed(
+    p: &Params,
+    bed: Option<Vec<BodyInit>>,
+    sink: &mut dyn Sink,
+) -> Result<PreparedBed, EngineError> {
+    let bodies = initial_bodies(p, bed)?;
+    if bodies.is_empty() && !p.ball.enabled {
+        return Err(EngineError::Empty);
+    }
+    Ok(settle_phase(p, bodies, sink))
+}
+
+/// Where the ball starts and how it moves (SPEC §1).
+pub fn ball_body(p: &Params, bed_top_centre: Option<f64>, id: u32) -> BodyInit {
+    let b = &p.ball;
+    let r = 0.5 * b.diameter;
+    let ztop = bed_top_centre.unwrap_or(0.0);
+    let th = b.angle.to_radians();
+    let w = p.container.side;
+    BodyInit {
+        id,
+        pos: V3::new(0.5 * w, 0.5 * w, ztop + b.gap + r),
+        vel: V3::new(0.0, -th.cos(), -th.sin()) * b.speed,
+        omega: V3::zeros(),
+        radius: r,
+        mass: b.mass,
+        material: Material::Ball,
+    }
+}
+
+/// Phase 2: add the ball to the prepared bed and run until a stop rule fires.
+/// Returns the final world too (for the final bed file).
+pub fn shot_phase(p: &Params, bed: &PreparedBed, sink: &mut dyn Sink) -> (PhaseOutcome, World) {
+    let model = Model::from_params(p);
+    let mut w = World::new(model, &bed.bodies);
+    let tops = w.bed_top();
+    if p.ball.enabled {
+        let id = bed.bodies.iter().map(|b| b.id).max().unwrap_or(0) + 1;
+        w.add_large(ball_body(p, tops.map(|t| t.0), id));
+    }
+    let s = &p.stop;
+    let out = run_phase(
+        &mut w,
+        p,
+        Phase::Shot,
+        Rules {
+            min_time: s.min_time,
+            max_time: s.max_time,
+            ke_threshold: s.ke_threshold,
+            delta_threshold: s.delta_threshold,
+            window: s.window_steps as u64,
+        },
+        tops.map(|t| t.1),
+        sink,
+    );
+    (out, w)
+}
+
+/// A whole run: bed, settle, shot. Returns the outcome, the prepared bed and
+/// the final world.
+pub fn simulate(
+    p: &Params,
+    bed: Option<Vec<BodyInit>>,
+    sink: &mut dyn Sink,
+) -> Result<(RunOutcome, PreparedBed, World), EngineError> {
+    let prepared = prepare_bed(p, bed, sink)?;
+    let settle_failed = prepared
+        .outcome
+        .as_ref()
+        .is_some_and(|o| matches!(o.reason, StopReason::Unstable | StopReason::Escaped));
+    if settle_failed {
+        let w = World::new(Model::from_params(p), &prepared.bodies);
+        let ps = prepared.particle_steps;
+        return Ok((
+            RunOutcome {
+                settle: prepared.outcome.clone(),
+                shot: None,
+                particle_steps: ps,
+            },
+            prepared,
+            w,
+        ));
+    }
+    let (shot, w) = shot_phase(p, &prepared, sink);
+    let ps = prepared.particle_steps + shot.steps * w.len() as u64;
+    Ok((
+        RunOutcome {
+            settle: prepared.outcome.clone(),
+            shot: Some(shot),
+            particle_steps: ps,
+        },
+        prepared,
+        w,
+    ))
+}

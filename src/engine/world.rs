@@ -1,0 +1,894 @@
+//! The world and its step: all state in plain sight, scratch buffers reused.
+//!
+//! One step (SPEC §3): predict every body, rebuild neighbour lists when a body
+//! has moved half a skin, evaluate every force on the one predicted state,
+//! then correct. Pair forces go to one slot per pair and are gathered per body
+//! in a fixed order, so the result is bit-identical whatever the thread count.
+
+use rayon::prelude::*;
+
+use super::V3;
+use super::bodies::{Bodies, BodyInit};
+use super::contact::{
+    CoulombTangential, NoTangential, PairCoef, PaperTangential, Tangential, contact,
+};
+use super::neighbor::VerletList;
+use super::observe::{BallObs, Obs};
+use crate::scenario::params::{Material, Params, Scheme, Tangential as TangentialKind};
+
+/// The box walls present in the scene.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Walls {
+    /// Side walls at 0 and W in x and y, when present.
+    pub side: Option<f64>,
+    /// Floor at z = 0.
+    pub floor: bool,
+}
+
+impl Walls {
+    /// Planes as (slot, axis, position, inward sign).
+    fn planes(&self) -> impl Iterator<Item = (usize, usize, f64, f64)> + '_ {
+        let side = self.side.into_iter().flat_map(|w| {
+            [
+                (0, 0, 0.0, 1.0),
+                (1, 0, w, -1.0),
+                (2, 1, 0.0, 1.0),
+                (3, 1, w, -1.0),
+            ]
+        });
+        side.chain(self.floor.then_some((4, 2, 0.0, 1.0)))
+    }
+    pub fn any(&self) -> bool {
+        self.side.is_some() || self.floor
+    }
+}
+
+/// The sub-models and constants of a scene, resolved once.
+#[derive(Debug, Clone, Copy)]
+pub struct Model {
+    pub tangential: TangentialKind,
+    pub clamp: bool,
+    /// Some pair has γ > 0 (otherwise the damping term is compiled out).
+    pub damped: bool,
+    pub scheme: Scheme,
+    pub dt: f64,
+    pub gravity: Option<V3>,
+    pub walls: Walls,
+    pub skin: f64,
+    pub bead_bead: PairCoef,
+    pub bead_wall: PairCoef,
+    pub ball_bead: PairCoef,
+    pub ball_wall: PairCoef,
+}
+
+impl Model {
+    pub fn from_params(p: &Params) -> Self {
+        let g = V3::from(p.gravity.vector);
+        let pairs = [
+            p.bead.pair(),
+            p.wall.pair(),
+            p.ball.bead_pair(),
+            p.ball.wall_pair(),
+        ];
+        Model {
+            tangential: p.contact.tangential,
+            clamp: p.contact.clamp,
+            damped: pairs.iter().any(|c| c.gamma != 0.0),
+            scheme: p.integrator.scheme,
+            dt: p.integrator.dt,
+            gravity: (g != V3::zeros()).then_some(g),
+            walls: Walls {
+                side: p.container.walls.then_some(p.container.side),
+                floor: p.container.floor,
+            },
+            skin: p.neighbor.skin,
+            bead_bead: pairs[0].into(),
+            bead_wall: pairs[1].into(),
+            ball_bead: pairs[2].into(),
+            ball_wall: pairs[3].into(),
+        }
+    }
+    pub fn rotation(&self) -> bool {
+        self.tangential == TangentialKind::Coulomb
+    }
+}
+
+/// Raw pointer for disjoint parallel writes: every index is written by
+/// exactly one task.
+#[derive(Clone, Copy)]
+struct Ptr<T>(*mut T);
+unsafe impl<T: Send> Send for Ptr<T> {}
+unsafe impl<T: Send> Sync for Ptr<T> {}
+impl<T> Ptr<T> {
+    fn new(v: &mut [T]) -> Self {
+        Ptr(v.as_mut_ptr())
+    }
+    /// # Safety
+    /// `i` is in bounds and no other task touches it.
+    #[allow(clippy::mut_from_ref)]
+    #[inline(always)]
+    unsafe fn at<'a>(self, i: usize) -> &'a mut T {
+        unsafe { &mut *self.0.add(i) }
+    }
+}
+
+/// Run `f` over `0..n` in chunks, in parallel, and reduce the results.
+fn par_ranges<R: Send + Sync + Copy>(
+    n: usize,
+    chunk: usize,
+    id: R,
+    f: impl Fn(std::ops::Range<usize>) -> R + Sync,
+    red: impl Fn(R, R) -> R + Sync + Send,
+) -> R {
+    let chunks = n.div_ceil(chunk);
+    if chunks <= 1 {
+        return if n == 0 { id } else { f(0..n) };
+    }
+    (0..chunks)
+        .into_par_iter()
+        .map(|c| f(c * chunk..((c + 1) * chunk).min(n)))
+        .reduce(|| id, red)
+}
+
+/// Stage counters (wall-clock seconds are measured by the caller).
+#[derive(Debug, Default, Clone, Copy)]
+pub struct Counters {
+    pub steps: u64,
+    pub list_builds: u64,
+    pub candidate_builds: u64,
+}
+
+/// All state of a simulation.
+#[derive(Debug, Clone)]
+pub struct World {
+    pub model: Model,
+    /// The beads: binned in cells, paired through Verlet lists.
+    pub beads: Bodies,
+    /// Large bodies (the ball): not binned, each with a candidate list.
+    pub large: Bodies,
+    /// Time since the start of the current phase [s].
+    pub time: f64,
+    pub counters: Counters,
+    nl: VerletList,
+    list_dirty: bool,
+    fpair: Vec<V3>,
+    tpair: Vec<V3>,
+    shear: Vec<V3>,
+    wall_shear: Vec<[V3; 5]>,
+    large_wall_shear: Vec<[V3; 5]>,
+    cand: Vec<Vec<u32>>,
+    cand_ref: Vec<V3>,
+    large_shear: Vec<Vec<V3>>,
+    f_lb: Vec<V3>,
+    t_lb: Vec<V3>,
+    large_f: Vec<V3>,
+    large_t: Vec<V3>,
+    chunk: usize,
+}
+
+impl World {
+    /// Assemble a world from a model and bodies. Balls become large bodies.
+    pub fn new(model: Model, bodies: &[BodyInit]) -> Self {
+        let rot = model.rotation();
+        let beads: Vec<BodyInit> = bodies
+            .iter()
+            .filter(|b| b.material == Material::Bead)
+            .cloned()
+            .collect();
+        let large: Vec<BodyInit> = bodies
+            .iter()
+            .filter(|b| b.material == Material::Ball)
+            .cloned()
+            .collect();
+        let n = beads.len();
+        let nl_ = large.len();
+        let mut w = World {
+            model,
+            beads: Bodies::new(&beads, rot),
+            large: Bodies::new(&large, rot),
+            time: 0.0,
+            counters: Counters::default(),
+            nl: VerletList::new(model.skin),
+            list_dirty: true,
+            fpair: Vec::new(),
+            tpair: Vec::new(),
+            shear: Vec::new(),
+            wall_shear: if rot {
+                vec![[V3::zeros(); 5]; n]
+            } else {
+                Vec::new()
+            },
+            large_wall_shear: if rot {
+                vec![[V3::zeros(); 5]; nl_]
+            } else {
+                Vec::new()
+            },
+            cand: vec![Vec::new(); nl_],
+            cand_ref: vec![V3::zeros(); nl_],
+            large_shear: if rot {
+                vec![vec![V3::zeros(); n]; nl_]
+            } else {
+                Vec::new()
+            },
+            f_lb: if nl_ > 0 {
+                vec![V3::zeros(); n]
+            } else {
+                Vec::new()
+            },
+            t_lb: if nl_ > 0 && rot {
+                vec![V3::zeros(); n]
+            } else {
+                Vec::new()
+            },
+            large_f: vec![V3::zeros(); nl_],
+            large_t: vec![V3::zeros(); nl_],
+            chunk: 128,
+        };
+        w.init_accelerations();
+        w
+    }
+
+    /// Number of bodies.
+    pub fn len(&self) -> usize {
+        self.beads.len() + self.large.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Neighbour-list statistics: (pairs in the list, builds so far).
+    pub fn list_stats(&self) -> (usize, u64) {
+        (self.nl.pairs(), self.nl.builds)
+    }
+
+    /// Integrator start-up: a = a_prev = F(x, v)/m on the current state.
+    pub fn init_accelerations(&mut self) {
+        self.beads.vp.clone_from(&self.beads.v);
+        self.large.vp.clone_from(&self.large.v);
+        if self.model.rotation() {
+            self.beads.wp.clone_from(&self.beads.w);
+            self.large.wp.clone_from(&self.large.w);
+        }
+        self.dispatch(true);
+    }
+
+    /// Advance one time step.
+    pub fn step(&mut self) {
+        self.dispatch(false);
+        self.counters.steps += 1;
+        self.time = self.counters.steps as f64 * self.model.dt;
+    }
+
+    /// Restart the phase clock (the state is kept).
+    pub fn reset_clock(&mut self) {
+        self.counters.steps = 0;
+        self.time = 0.0;
+    }
+
+    fn dispatch(&mut self, init: bool) {
+        macro_rules! go {
+            ($t:ty) => {
+                match (self.model.damped, self.model.clamp) {
+                    (true, true) => self.step_impl::<$t, true, true>(init),
+                    (true, false) => self.step_impl::<$t, true, false>(init),
+                    (false, true) => self.step_impl::<$t, false, true>(init),
+                    (false, false) => self.step_impl::<$t, false, false>(init),
+                }
+            };
+        }
+        match self.model.tangential {
+            TangentialKind::Paper => go!(PaperTangential),
+            TangentialKind::None => go!(NoTangential),
+            TangentialKind::Coulomb => go!(CoulombTangential),
+        }
+    }
+
+    fn step_impl<T: Tangential, const DAMP: bool, const CLAMP: bool>(&mut self, init: bool) {
+        let dt = self.model.dt;
+        let beeman = self.model.scheme == Scheme::Beeman;
+        let half_skin2 = 0.25 * self.model.skin * self.model.skin;
+        if !init {
+            let maxd2 = predict(&mut self.beads, &self.nl.x_ref, dt, beeman, self.chunk);
+            predict(&mut self.large, &[], dt, beeman, usize::MAX);
+            if maxd2 > half_skin2 {
+                self.list_dirty = true;
+            }
+        }
+        let mut cand_dirty = false;
+        if self.list_dirty {
+            let hist = if T::HISTORY {
+                Some(&mut self.shear)
+            } else {
+                None
+            };
+            self.nl.build(&self.beads.x, &self.beads.radius, hist);
+            let np = self.nl.pairs();
+            self.fpair.resize(np, V3::zeros());
+            if T::ROTATION {
+                self.tpair.resize(np, V3::zeros());
+            }
+            self.list_dirty = false;
+            self.counters.list_builds += 1;
+            cand_dirty = true;
+        }
+        for b in 0..self.large.len() {
+            if cand_dirty || (self.large.x[b] - self.cand_ref[b]).norm_squared() > half_skin2 {
+                self.build_candidates(b);
+            }
+        }
+        self.pair_pass::<T, DAMP, CLAMP>();
+        if !self.large.is_empty() {
+            self.large_pass::<T, DAMP, CLAMP>();
+        }
+        self.gather_correct::<T, DAMP, CLAMP>(init, beeman);
+        if !self.large.is_empty() {
+            let g = self.model.gravity.unwrap_or_else(V3::zeros);
+            let rot = T::ROTATION;
+            let b = &mut self.large;
+            for i in 0..b.len() {
+                let a_new = self.large_f[i] * b.inv_mass[i] + g;
+                apply(
+                    &mut b.v,
+                    &b.vp,
+                    &mut b.a,
+                    &mut b.a_prev,
+                    i,
+                    a_new,
+                    init,
+                    beeman,
+                    dt,
+                );
+                if rot {
+                    let al = self.large_t[i] * b.inv_inertia[i];
+                    apply(
+                        &mut b.w,
+                        &b.wp,
+                        &mut b.alpha,
+                        &mut b.alpha_prev,
+                        i,
+                        al,
+                        init,
+                        beeman,
+                        dt,
+                    );
+                }
+            }
+            self.large_f.iter_mut().for_each(|f| *f = V3::zeros());
+            self.large_t.iter_mut().for_each(|f| *f = V3::zeros());
+        }
+    }
+
+    fn build_candidates(&mut self, b: usize) {
+        let skin = self.model.skin;
+        let xb = self.large.x[b];
+        let rb = self.large.radius[b];
+        let rmax = self.beads.radius.iter().cloned().fold(0.0, f64::max);
+        let reach = V3::repeat(rb + rmax + skin);
+        let (lo, hi) = (xb - reach, xb + reach);
+        let x_ref = &self.nl.x_ref;
+        let r = &self.beads.radius;
+        let cand = &mut self.cand[b];
+        cand.clear();
+        self.nl.grid.for_each_in_box(&lo, &hi, |j| {
+            let cut = rb + r[j as usize] + skin;
+            if (x_ref[j as usize] - xb).norm_squared() < cut * cut {
+                cand.push(j);
+            }
+        });
+        cand.sort_unstable();
+        self.cand_ref[b] = xb;
+        self.counters.candidate_builds += 1;
+    }
+
+    /// Bead–bead pair forces, one slot per listed pair (SPEC §2).
+    fn pair_pass<T: Tangential, const DAMP: bool, const CLAMP: bool>(&mut self) {
+        let n = self.beads.len();
+        let dt = self.model.dt;
+        let c = self.model.bead_bead;
+        let b = &self.beads;
+        let nl = &self.nl;
+        let fp = Ptr::new(&mut self.fpair);
+        let tp = Ptr::new(&mut self.tpair);
+        let sp = Ptr::new(&mut self.shear);
+        par_ranges(
+            n,
+            self.chunk,
+            (),
+            |range| {
+                let mut dummy = V3::zeros();
+                for i in range {
+                    let (xi, vi, ri) = (b.x[i], b.vp[i], b.radius[i]);
+                    for k in nl.start[i] as usize..nl.start[i + 1] as usize {
+                        let j = nl.nbr[k] as usize;
+                        let d = xi - b.x[j];
+                        let r2 = d.norm_squared();
+                        let rs = ri + b.radius[j];
+                        // SAFETY: slot k belongs to body i only, and each i to one task.
+                        let f = unsafe { fp.at(k) };
+                        if r2 >= rs * rs {
+                            *f = V3::zeros();
+                            if T::ROTATION {
+                                unsafe { *tp.at(k) = V3::zeros() };
+                            }
+                            if T::HISTORY {
+                                unsafe { *sp.at(k) = V3::zeros() };
+                            }
+                            continue;
+                        }
+                        let r = r2.sqrt();
+                        let nrm = d / r;
+                        let mut vc = vi - b.vp[j];
+                        if T::ROTATION {
+                            vc -= (b.wp[i] * ri + b.wp[j] * b.radius[j]).cross(&nrm);
+                        }
+                        let shear = if T::HISTORY {
+                            unsafe { sp.at(k) }
+                        } else {
+                            &mut dummy
+                        };
+                        let (fk, tq) = contact::<T, DAMP, CLAMP>(&c, rs - r, &nrm, &vc, shear, dt);
+                        *f = fk;
+                        if T::ROTATION {
+                            unsafe { *tp.at(k) = tq };
+                        }
+                    }
+                }
+            },
+            |_, _| (),
+        );
+    }
+
+    /// Large bodies against their candidate beads, each other and the walls.
+    fn large_pass<T: Tangential, const DAMP: bool, const CLAMP: bool>(&mut self) {
+        let dt = self.model.dt;
+        let c = self.model.ball_bead;
+        let nlb = self.large.len();
+        let (bd, lg) = (&self.beads, &self.large);
+        let mut dummy = V3::zeros();
+        for b in 0..nlb {
+            let (xb, vb, rb) = (lg.x[b], lg.vp[b], lg.radius[b]);
+            let mut fb = V3::zeros();
+            let mut tb = V3::zeros();
+            for &i in &self.cand[b] {
+                let i = i as usize;
+                let d = bd.x[i] - xb;
+                let r2 = d.norm_squared();
+                let rs = bd.radius[i] + rb;
+                if r2 >= rs * rs {
+                    if T::HISTORY {
+                        self.large_shear[b][i] = V3::zeros();
+                    }
+                    continue;
+                }
+                let r = r2.sqrt();
+                let nrm = d / r;
+                let mut vc = bd.vp[i] - vb;
+                if T::ROTATION {
+                    vc -= (bd.wp[i] * bd.radius[i] + lg.wp[b] * rb).cross(&nrm);
+                }
+                let shear = if T::HISTORY {
+                    &mut self.large_shear[b][i]
+                } else {
+                    &mut dummy
+                };
+                let (f, tq) = contact::<T, DAMP, CLAMP>(&c, rs - r, &nrm, &vc, shear, dt);
+                self.f_lb[i] += f;
+                fb -= f;
+                if T::ROTATION {
+                    self.t_lb[i] -= tq * bd.radius[i];
+                    tb -= tq * rb;
+                }
+            }
+            // Large–large contacts (ball–bead parameters).
+            for b2 in b + 1..nlb {
+                let d = xb - lg.x[b2];
+                let r2 = d.norm_squared();
+                let rs = rb + lg.radius[b2];
+                if r2 >= rs * rs || r2 == 0.0 {
+                    continue;
+                }
+                let r = r2.sqrt();
+                let nrm = d / r;
+                let mut vc = vb - lg.vp[b2];
+                if T::ROTATION {
+                    vc -= (lg.wp[b] * rb + lg.wp[b2] * lg.radius[b2]).cross(&nrm);
+                }
+                let mut s = V3::zeros();
+                let (f, tq) = contact::<T, DAMP, CLAMP>(&c, rs - r, &nrm, &vc, &mut s, dt);
+                fb += f;
+                self.large_f[b2] -= f;
+                if T::ROTATION {
+                    tb -= tq * rb;
+                    self.large_t[b2] -= tq * lg.radius[b2];
+                }
+            }
+            let w = if T::ROTATION { lg.wp[b] } else { V3::zeros() };
+            let shear = if T::HISTORY {
+                &mut self.large_wall_shear[b]
+            } else {
+                &mut [V3::zeros(); 5]
+            };
+            let (fw, tw) = wall_forces::<T, DAMP, CLAMP>(
+                &self.model.walls,
+                &self.model.ball_wall,
+                &xb,
+                &vb,
+                &w,
+                rb,
+                shear,
+                dt,
+            );
+            self.large_f[b] += fb + fw;
+            self.large_t[b] += tb + tw;
+        }
+    }
+
+    /// Per bead: gather pair slots in a fixed order, add walls and gravity,
+    /// then correct (or start up) the integrator.
+    fn gather_correct<T: Tangential, const DAMP: bool, const CLAMP: bool>(
+        &mut self,
+        init: bool,
+        beeman: bool,
+    ) {
+        let n = self.beads.len();
+        let dt = self.model.dt;
+        let g = self.model.gravity.unwrap_or_else(V3::zeros);
+        let walls = self.model.walls;
+        let cw = self.model.bead_wall;
+        let has_large = !self.large.is_empty();
+        let nl = &self.nl;
+        let fpair = &self.fpair;
+        let tpair = &self.tpair;
+        let b = &mut self.beads;
+        let (x, vp, wp, radius, inv_mass, inv_inertia) =
+            (&b.x, &b.vp, &b.wp, &b.radius, &b.inv_mass, &b.inv_inertia);
+        let (v, a, a_prev) = (
+            Ptr::new(&mut b.v),
+            Ptr::new(&mut b.a),
+            Ptr::new(&mut b.a_prev),
+        );
+        let (w, al, al_prev) = (
+            Ptr::new(&mut b.w),
+            Ptr::new(&mut b.alpha),
+            Ptr::new(&mut b.alpha_prev),
+        );
+        let flb = Ptr::new(&mut self.f_lb);
+        let tlb = Ptr::new(&mut self.t_lb);
+        let wsh = Ptr::new(&mut self.wall_shear);
+        par_ranges(
+            n,
+            self.chunk,
+            (),
+            |range| {
+                let mut dummy = [V3::zeros(); 5];
+                for i in range {
+                    let mut f = V3::zeros();
+                    let own = nl.start[i] as usize..nl.start[i + 1] as usize;
+                    let rev = &nl.rev[nl.rev_start[i] as usize..nl.rev_start[i + 1] as usize];
+                    for k in own.clone() {
+                        f += fpair[k];
+                    }
+                    for &k in rev {
+                        f -= fpair[k as usize];
+                    }
+                    let mut tq = V3::zeros();
+                    if T::ROTATION {
+                        for k in own {
+                            tq += tpair[k];
+                        }
+                        for &k in rev {
+                            tq += tpair[k as usize];
+                        }
+                        tq *= -radius[i];
+                    }
+                    // SAFETY (all Ptr uses below): index i belongs to this task only.
+                    if has_large {
+                        let fl = unsafe { flb.at(i) };
+                        f += *fl;
+                        *fl = V3::zeros();
+                        if T::ROTATION {
+                            let tl = unsafe { tlb.at(i) };
+                            tq += *tl;
+                            *tl = V3::zeros();
+                        }
+                    }
+                    if walls.any() {
+                        let wi = if T::ROTATION { wp[i] } else { V3::zeros() };
+                        let shear = if T::HISTORY {
+                            unsafe { wsh.at(i) }
+                        } else {
+                            &mut dummy
+                        };
+                        let (fw, tw) = wall_forces::<T, DAMP, CLAMP>(
+                            &walls, &cw, &x[i], &vp[i], &wi, radius[i], shear, dt,
+                        );
+                        f += fw;
+                        tq += tw;
+                    }
+                    let a_new = f * inv_mass[i] + g;
+                    unsafe {
+                        apply_at(
+                            v.at(i),
+                            &vp[i],
+                            a.at(i),
+                            a_prev.at(i),
+                            a_new,
+                            init,
+                            beeman,
+                            dt,
+                        );
+                        if T::ROTATION {
+                            let al_new = tq * inv_inertia[i];
+                            apply_at(
+                                w.at(i),
+                                &wp[i],
+                                al.at(i),
+                                al_prev.at(i),
+                                al_new,
+                                init,
+                                beeman,
+                                dt,
+                            );
+                        }
+                    }
+                }
+            },
+            |_, _| (),
+        );
+    }
+
+    /// Observables of the current state (SPEC §5), computed serially in a
+    /// fixed order. `surface` is the bed surface height for the ball depth.
+    pub fn observe(&self, surface: Option<f64>) -> Obs {
+        let b = &self.beads;
+        let mut contacts = 0u64;
+        let mut max_ratio = 0.0f64;
+        let mut elastic = 0.0;
+        let c = &self.model;
+        let mut note = |xi: f64, d: f64, kn: f64| {
+            contacts += 1;
+            max_ratio = max_ratio.max(xi / d);
+            elastic += 0.5 * kn * xi * xi;
+        };
+        for i in 0..b.len() {
+            for k in self.nl.start[i] as usize..self.nl.start.get(i + 1).map_or(0, |&e| e as usize)
+            {
+                let j = self.nl.nbr[k] as usize;
+                let rs = b.radius[i] + b.radius[j];
+                let r = (b.x[i] - b.x[j]).norm();
+                if r < rs {
+                    note(rs - r, 2.0 * b.radius[i].min(b.radius[j]), c.bead_bead.kn);
+                }
+            }
+            for (_, axis, pos, sign) in c.walls.planes() {
+                let xi = b.radius[i] - sign * (b.x[i][axis] - pos);
+                if xi > 0.0 {
+                    note(xi, 2.0 * b.radius[i], c.bead_wall.kn);
+                }
+            }
+        }
+        let lg = &self.large;
+        for k in 0..lg.len() {
+            for &i in &self.cand[k] {
+                let i = i as usize;
+                let rs = b.radius[i] + lg.radius[k];
+                let r = (b.x[i] - lg.x[k]).norm();
+                if r < rs {
+                    note(rs - r, 2.0 * b.radius[i].min(lg.radius[k]), c.ball_bead.kn);
+                }
+            }
+            for (_, axis, pos, sign) in c.walls.planes() {
+                let xi = lg.radius[k] - sign * (lg.x[k][axis] - pos);
+                if xi > 0.0 {
+                    note(xi, 2.0 * lg.radius[k], c.ball_wall.kn);
+                }
+            }
+        }
+        let mut potential = 0.0;
+        if let Some(g) = c.gravity {
+            for i in 0..b.len() {
+                potential -= b.mass[i] * g.dot(&b.x[i]);
+            }
+            for i in 0..lg.len() {
+                potential -= lg.mass[i] * g.dot(&lg.x[i]);
+            }
+        }
+        let ball = (!lg.is_empty()).then(|| BallObs {
+            speed: lg.v[0].norm(),
+            z: lg.x[0].z,
+            depth: surface.map(|s| s - (lg.x[0].z - lg.radius[0])),
+        });
+        Obs {
+            t: self.time,
+            kinetic_energy: b.kinetic_energy() + lg.kinetic_energy(),
+            potential_energy: potential,
+            elastic_energy: elastic,
+            max_overlap_ratio: max_ratio,
+            contacts,
+            ball,
+        }
+    }
+
+    /// Highest bead centre, and highest bead top (centre + radius).
+    pub fn bed_top(&self) -> Option<(f64, f64)> {
+        let b = &self.beads;
+        (0..b.len())
+            .map(|i| (b.x[i].z, b.x[i].z + b.radius[i]))
+            .reduce(|a, c| (a.0.max(c.0), a.1.max(c.1)))
+    }
+
+    /// The first body found outside the box, as a description.
+    pub fn escaped(&self, escape_height: f64) -> Option<String> {
+        let walls = self.model.walls;
+        if !walls.any() {
+            return None;
+        }
+        let check = |kind: &str, bodies: &Bodies| {
+            for i in 0..bodies.len() {
+                let p = bodies.x[i];
+                let out_side = walls
+                    .side
+                    .is_some_and(|w| p.x < 0.0 || p.x > w || p.y < 0.0 || p.y > w);
+                let out_floor = walls.floor && p.z < 0.0;
+                if out_side || out_floor || p.z > escape_height || !p.iter().all(|c| c.is_finite())
+                {
+                    return Some(format!(
+                        "{kind} {} left the box at ({:.4}, {:.4}, {:.4}) m",
+                        bodies.id[i], p.x, p.y, p.z
+                    ));
+                }
+            }
+            None
+        };
+        check("bead", &self.beads).or_else(|| check("ball", &self.large))
+    }
+
+    /// Append a body as a large body (the ball), then restart the integrator.
+    pub fn add_large(&mut self, body: BodyInit) {
+        let mut all = self.beads.to_init(Material::Bead);
+        all.extend(self.large.to_init(Material::Ball));
+        all.push(BodyInit {
+            material: Material::Ball,
+            ..body
+        });
+        let (time, counters) = (self.time, self.counters);
+        *self = World::new(self.model, &all);
+        self.time = time;
+        self.counters = counters;
+    }
+}
+
+/// Predictor for a set of bodies; returns the largest squared displacement
+/// from `x_ref` (infinite when there is no reference yet).
+fn predict(b: &mut Bodies, x_ref: &[V3], dt: f64, beeman: bool, chunk: usize) -> f64 {
+    let n = b.len();
+    let rot = b.rotates();
+    let dt2 = dt * dt;
+    let (v, a, a_prev) = (&b.v, &b.a, &b.a_prev);
+    let (w, al, al_prev) = (&b.w, &b.alpha, &b.alpha_prev);
+    let (x, vp, wp) = (Ptr::new(&mut b.x), Ptr::new(&mut b.vp), Ptr::new(&mut b.wp));
+    let has_ref = x_ref.len() == n;
+    let d = par_ranges(
+        n,
+        chunk,
+        0.0f64,
+        |range| {
+            let mut m = 0.0f64;
+            for i in range {
+                // SAFETY: index i belongs to this task only.
+                let (xi, vpi) = unsafe { (x.at(i), vp.at(i)) };
+                if beeman {
+                    // SPEC §3: r += v dt + (2/3 a − 1/6 a_prev) dt²; v_p = v + (3/2 a − 1/2 a_prev) dt
+                    *xi += v[i] * dt + (a[i] * (2.0 / 3.0) - a_prev[i] * (1.0 / 6.0)) * dt2;
+                    *vpi = v[i] + (a[i] * 1.5 - a_prev[i] * 0.5) * dt;
+                    if rot {
+                        unsafe { *wp.at(i) = w[i] + (al[i] * 1.5 - al_prev[i] * 0.5) * dt };
+                    }
+                } else {
+                    *vpi = v[i] + a[i] * (0.5 * dt);
+                    *xi += *vpi * dt;
+                    if rot {
+                        unsafe { *wp.at(i) = w[i] + al[i] * (0.5 * dt) };
+                    }
+                }
+                if has_ref {
+                    m = m.max((*xi - x_ref[i]).norm_squared());
+                }
+            }
+            m
+        },
+        f64::max,
+    );
+    if has_ref || n == 0 { d } else { f64::INFINITY }
+}
+
+/// Corrector (or start-up) for one body and one vector quantity.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn apply_at(
+    v: &mut V3,
+    vp: &V3,
+    a: &mut V3,
+    a_prev: &mut V3,
+    a_new: V3,
+    init: bool,
+    beeman: bool,
+    dt: f64,
+) {
+    if init {
+        *a = a_new;
+        *a_prev = a_new;
+    } else if beeman {
+        // SPEC §3: v += (1/3 a(t+dt) + 5/6 a − 1/6 a_prev) dt
+        *v += (a_new * (1.0 / 3.0) + *a * (5.0 / 6.0) - *a_prev * (1.0 / 6.0)) * dt;
+        *a_prev = *a;
+        *a = a_new;
+    } else {
+        *v = vp + a_new * (0.5 * dt);
+        *a_prev = *a;
+        *a = a_new;
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn apply(
+    v: &mut [V3],
+    vp: &[V3],
+    a: &mut [V3],
+    a_prev: &mut [V3],
+    i: usize,
+    a_new: V3,
+    init: bool,
+    beeman: bool,
+    dt: f64,
+) {
+    apply_at(
+        &mut v[i],
+        &vp[i],
+        &mut a[i],
+        &mut a_prev[i],
+        a_new,
+        init,
+        beeman,
+        dt,
+    );
+}
+
+/// Contacts of one body with the box walls: infinite-mass planes, same law
+/// (SPEC §2), normal pointing into the box. Returns (force, torque).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn wall_forces<T: Tangential, const DAMP: bool, const CLAMP: bool>(
+    walls: &Walls,
+    c: &PairCoef,
+    x: &V3,
+    v: &V3,
+    w: &V3,
+    r: f64,
+    shear: &mut [V3; 5],
+    dt: f64,
+) -> (V3, V3) {
+    let mut f = V3::zeros();
+    let mut t = V3::zeros();
+    for (slot, axis, pos, sign) in walls.planes() {
+        let xi = r - sign * (x[axis] - pos);
+        if xi <= 0.0 {
+            if T::HISTORY {
+                shear[slot] = V3::zeros();
+            }
+            continue;
+        }
+        let mut n = V3::zeros();
+        n[axis] = sign;
+        let mut vc = *v;
+        if T::ROTATION {
+            vc -= (w * r).cross(&n);
+        }
+        let (fk, tq) = contact::<T, DAMP, CLAMP>(c, xi, &n, &vc, &mut shear[slot], dt);
+        f += fk;
+        if T::ROTATION {
+            t -= tq * r;
+        }
+    }
+    (f, t)
+}

@@ -1,0 +1,10 @@
+//! cannonball: DEM simulation of a cannonball fired into a granular bed,
+//! inside a declarative experiment framework.
+//!
+//! Data flows one way: [`scenario`] → [`engine`] → [`exec`] → [`store`].
+
+pub mod bench;
+pub mod engine;
+pub mod exec;
+pub mod scenario;
+pub mod store;

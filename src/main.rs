@@ -1,0 +1,189 @@
+//! The `cannonball` command line.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use cannonball::{bench, exec, scenario, store};
+
+#[derive(Parser)]
+#[command(
+    name = "cannonball",
+    version,
+    about = "DEM cannonball impacts on granular beds, with declarative sweeps"
+)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Run one simulation of a scenario's base parameters.
+    Run {
+        /// Scenario file (TOML).
+        scenario: PathBuf,
+        /// Override a parameter: --set bead.gamma=150 (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// Output folder (default reports/<name>/runs/<run-id>/).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Threads inside the run (default: all cores).
+        #[arg(long, short = 'j')]
+        threads: Option<usize>,
+    },
+    /// Benchmark the engine on the paper scene.
+    Bench {
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+        /// Beads in the bed.
+        #[arg(long, default_value_t = 2000)]
+        beads: usize,
+        /// Steps of the settle phase to time.
+        #[arg(long, default_value_t = 20000)]
+        settle_steps: u64,
+        /// Steps of the impact to time.
+        #[arg(long, default_value_t = 20000)]
+        impact_steps: u64,
+        /// Threads for the multi-thread figures (default: all cores).
+        #[arg(long, short = 'j')]
+        threads: Option<usize>,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.cmd {
+        Cmd::Run {
+            scenario,
+            sets,
+            out,
+            threads,
+        } => run(scenario, sets, out, threads),
+        Cmd::Bench {
+            json,
+            beads,
+            settle_steps,
+            impact_steps,
+            threads,
+        } => {
+            let n = threads
+                .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+            let r = bench::run(beads, settle_steps, impact_steps, n);
+            if json {
+                println!("{}", serde_json::to_string(&r).expect("json"));
+            } else {
+                println!(
+                    "cannonball bench: {} beads, paper model, Beeman, dt = 1e-5 s",
+                    r.beads
+                );
+                println!(
+                    "  settle  1 thread : {:.3e} particle-steps/s ({} steps)",
+                    r.settle_1t, r.settle_steps
+                );
+                println!(
+                    "  impact  1 thread : {:.3e} particle-steps/s ({} steps)",
+                    r.impact_1t, r.impact_steps
+                );
+                println!(
+                    "  settle {:2} threads: {:.3e} particle-steps/s ({:.2}x)",
+                    r.threads,
+                    r.settle_nt,
+                    r.settle_nt / r.settle_1t
+                );
+                println!(
+                    "  impact {:2} threads: {:.3e} particle-steps/s ({:.2}x)",
+                    r.threads,
+                    r.impact_nt,
+                    r.impact_nt / r.impact_1t
+                );
+                println!(
+                    "  peak memory      : {:.1} MiB",
+                    r.peak_rss_bytes as f64 / 1048576.0
+                );
+                println!(
+                    "  1 vs {} threads bit-identical: {}",
+                    r.threads, r.identical
+                );
+            }
+            ExitCode::SUCCESS
+        }
+    }
+}
+
+fn run(path: PathBuf, sets: Vec<String>, out: Option<PathBuf>, threads: Option<usize>) -> ExitCode {
+    let sc = match scenario::load(&path, &sets) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    if let Some(n) = threads {
+        let _ = rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global();
+    }
+    let p = sc.params;
+    let dest = out.unwrap_or_else(|| exec::default_run_dir(&PathBuf::from("reports"), &p));
+    if dest.join("meta.json").exists() {
+        eprintln!(
+            "{} already holds this run (id {}); it is never overwritten. Remove the folder to run it again.",
+            dest.display(),
+            store::run_id(&p)
+        );
+        return ExitCode::SUCCESS;
+    }
+    let bar = if std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+        let b = ProgressBar::new_spinner();
+        b.set_style(ProgressStyle::with_template("{spinner} {msg} [{elapsed}]").expect("template"));
+        Some(b)
+    } else {
+        None
+    };
+    let mut last = -1.0f64;
+    let mut progress = |phase: cannonball::engine::Phase, t: f64| {
+        if let Some(b) = &bar {
+            b.set_message(format!("{} t = {:.3} s", phase.name(), t));
+            b.tick();
+        } else if t - last >= 0.1 || t < last {
+            eprintln!("{} t = {:.3} s", phase.name(), t);
+            last = t;
+        }
+    };
+    let res = exec::run_to_dir(&p, &dest, &mut progress);
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    match res {
+        Ok(m) => {
+            println!(
+                "{}: {} ({}) after {} steps, {:.1} s wall, {:.3e} particle-steps/s",
+                dest.display(),
+                m.status.name(),
+                m.detail,
+                m.steps,
+                m.wall_time_s,
+                m.particle_steps_per_second
+            );
+            if m.settled == Some(false) {
+                println!(
+                    "warning: the bed never settled (hit settle.max_time); the run is flagged"
+                );
+            }
+            if m.status == store::Status::Done {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(1)
+            }
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(1)
+        }
+    }
+}

@@ -1,0 +1,342 @@
+//! Reading a scenario: the file, then `--set key=value`, then `CANNONBALL_…`
+//! environment variables, layered over the built-in defaults with figment.
+//! Every error names the file, the key and the line.
+
+use std::collections::BTreeMap;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+use figment::Figment;
+use figment::providers::{Env, Serialized};
+use serde::Deserialize;
+use toml::de::{DeTable, DeValue};
+
+use super::params::Params;
+use super::validate::{Invalid, validate};
+
+/// A loaded scenario: the resolved base parameters plus what the planner needs.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    pub path: PathBuf,
+    pub text: String,
+    /// Base parameters, fully resolved (defaults ← file ← --set ← env).
+    pub params: Params,
+    /// `repetitions` (default 1).
+    pub repetitions: u32,
+    /// The raw `[sweep]` table, for the planner.
+    pub sweep: Option<toml::Table>,
+    /// Where each non-default value came from: dotted key → "file", "--set", "env CANNONBALL_…".
+    pub provenance: BTreeMap<String, String>,
+}
+
+/// An error in a scenario, with its place.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ScenarioError {
+    #[error("{path}: cannot read the scenario: {msg}")]
+    Io { path: String, msg: String },
+    #[error("{path}:{line}:{col}: {msg}\n  {line} | {snippet}")]
+    Syntax {
+        path: String,
+        line: usize,
+        col: usize,
+        msg: String,
+        snippet: String,
+    },
+    #[error("{origin}: {msg}")]
+    Layer { origin: String, msg: String },
+    #[error("{place}: {key} = {value} is invalid: {why}")]
+    Invalid {
+        place: String,
+        key: String,
+        value: String,
+        why: String,
+    },
+}
+
+/// Line and column (1-based) of a byte offset.
+pub fn line_col(text: &str, offset: usize) -> (usize, usize) {
+    let off = offset.min(text.len());
+    let before = &text[..off];
+    let line = before.matches('\n').count() + 1;
+    let col = before.rfind('\n').map_or(off, |p| off - p - 1) + 1;
+    (line, col)
+}
+
+fn syntax(path: &str, text: &str, span: Option<Range<usize>>, msg: &str) -> ScenarioError {
+    let (line, col) = span.map_or((1, 1), |s| line_col(text, s.start));
+    let snippet = text.lines().nth(line - 1).unwrap_or("").to_string();
+    ScenarioError::Syntax {
+        path: path.into(),
+        line,
+        col,
+        msg: suggest(msg),
+        snippet,
+    }
+}
+
+/// Levenshtein distance, for "did you mean".
+fn distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut prev = row[0];
+        row[0] = i + 1;
+        for j in 0..b.len() {
+            let cur = row[j + 1];
+            row[j + 1] = (prev + (ca != b[j]) as usize)
+                .min(row[j] + 1)
+                .min(row[j + 1] + 1);
+            prev = cur;
+        }
+    }
+    row[b.len()]
+}
+
+/// Turn serde's "unknown field `x`, expected one of `a`, `b`" into a message
+/// with the nearest valid key.
+fn suggest(msg: &str) -> String {
+    let Some(rest) = msg.strip_prefix("unknown field `") else {
+        return msg.to_string();
+    };
+    let Some((bad, tail)) = rest.split_once('`') else {
+        return msg.to_string();
+    };
+    let valid: Vec<&str> = tail.split('`').skip(1).step_by(2).collect();
+    match valid.iter().min_by_key(|v| distance(bad, v)) {
+        Some(best) if distance(bad, best) <= bad.len().max(2) / 2 + 1 => {
+            format!(
+                "unknown key `{bad}`; did you mean `{best}`? (valid: {})",
+                valid.join(", ")
+            )
+        }
+        _ => format!("unknown key `{bad}` (valid: {})", valid.join(", ")),
+    }
+}
+
+/// Span of the value at a dotted key path, if the file sets it.
+pub fn find_span(root: &DeTable<'_>, path: &str) -> Option<Range<usize>> {
+    let mut table = root;
+    let parts: Vec<&str> = path.split('.').collect();
+    for (i, part) in parts.iter().enumerate() {
+        let v = table.get(*part)?;
+        if i + 1 == parts.len() {
+            return Some(v.span());
+        }
+        match v.get_ref() {
+            DeValue::Table(t) => table = t,
+            _ => return Some(v.span()),
+        }
+    }
+    None
+}
+
+/// Parse a `--set` value as TOML, falling back to a plain string.
+pub fn parse_value(raw: &str) -> toml::Value {
+    match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
+        Ok(mut t) => t.remove("v").unwrap_or(toml::Value::String(raw.into())),
+        Err(_) => toml::Value::String(raw.into()),
+    }
+}
+
+/// Split `key=value`.
+pub fn split_set(arg: &str) -> Result<(String, toml::Value), ScenarioError> {
+    let (k, v) = arg.split_once('=').ok_or_else(|| ScenarioError::Layer {
+        origin: format!("--set {arg}"),
+        msg: "expected key=value, e.g. --set bead.gamma=150".into(),
+    })?;
+    Ok((k.trim().to_string(), parse_value(v.trim())))
+}
+
+/// Load and validate a scenario file with command-line overrides.
+pub fn load(path: &Path, sets: &[String]) -> Result<Scenario, ScenarioError> {
+    let p = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::Io {
+        path: p.clone(),
+        msg: e.to_string(),
+    })?;
+    load_str(&text, path, sets)
+}
+
+/// [`load`] from text already read (`path` names it in messages and anchors
+/// relative bed files).
+pub fn load_str(text: &str, path: &Path, sets: &[String]) -> Result<Scenario, ScenarioError> {
+    let p = path.display().to_string();
+    let mut root = DeTable::parse(text).map_err(|e| syntax(&p, text, e.span(), e.message()))?;
+    // Planner keys are not parameters.
+    let table = root.get_mut();
+    let sweep_raw = table.remove("sweep");
+    let reps_raw = table.remove("repetitions");
+    // Types and unknown keys, with the file's own spans.
+    let file_params = Params::deserialize(toml::de::Deserializer::from(root.clone()))
+        .map_err(|e| syntax(&p, text, e.span(), e.message()))?;
+    let repetitions = match reps_raw.as_ref().map(|v| v.get_ref()) {
+        None => 1,
+        Some(DeValue::Integer(i)) => {
+            let n: i64 = i.as_str().replace('_', "").parse().unwrap_or(0);
+            if n < 1 || n > u32::MAX as i64 {
+                let span = reps_raw.as_ref().map(|v| v.span());
+                return Err(invalid(
+                    &p,
+                    text,
+                    span,
+                    "repetitions",
+                    &n.to_string(),
+                    "must be an integer ≥ 1",
+                ));
+            }
+            n as u32
+        }
+        Some(_) => {
+            let span = reps_raw.as_ref().map(|v| v.span());
+            return Err(syntax(&p, text, span, "repetitions must be an integer ≥ 1"));
+        }
+    };
+    let sweep = match &sweep_raw {
+        None => None,
+        Some(v) => {
+            let full: toml::Table =
+                toml::from_str(text).map_err(|e| syntax(&p, text, e.span(), e.message()))?;
+            match full.get("sweep") {
+                Some(toml::Value::Table(t)) => Some(t.clone()),
+                _ => {
+                    return Err(syntax(
+                        &p,
+                        text,
+                        Some(v.span()),
+                        "[sweep] must be a table of axes",
+                    ));
+                }
+            }
+        }
+    };
+    // Layering: defaults ← file ← --set ← environment.
+    let mut fig = Figment::new()
+        .merge(Serialized::defaults(Params::default()))
+        .merge(Serialized::defaults(file_params).profile(figment::Profile::Default));
+    let mut set_keys = Vec::new();
+    for s in sets {
+        let (k, v) = split_set(s)?;
+        fig = fig.merge(Serialized::default(&k, v));
+        set_keys.push(k);
+    }
+    fig = fig.merge(Env::prefixed("CANNONBALL_").split("__"));
+    let mut params: Params = fig.extract().map_err(|e| {
+        let origin = e
+            .metadata
+            .as_ref()
+            .map(|m| m.name.to_string())
+            .unwrap_or_else(|| "configuration".into());
+        let key = e.path.join(".");
+        let msg = suggest(&e.kind.to_string());
+        ScenarioError::Layer {
+            origin: format!("{origin} (key {key})"),
+            msg,
+        }
+    })?;
+    // Relative bed files are relative to the scenario's folder.
+    if let Some(f) = &params.bed.file {
+        let fp = Path::new(f);
+        if fp.is_relative() {
+            let base = path.parent().unwrap_or(Path::new("."));
+            params.bed.file = Some(base.join(fp).display().to_string());
+        }
+    }
+    // Provenance of every non-default leaf.
+    let mut provenance = BTreeMap::new();
+    let defaults = flatten(&serde_json::to_value(Params::default()).unwrap_or_default());
+    let resolved = flatten(&serde_json::to_value(&params).unwrap_or_default());
+    let env_prefix_keys: Vec<(String, String)> = std::env::vars()
+        .filter_map(|(k, _)| {
+            k.strip_prefix("CANNONBALL_")
+                .map(|r| (r.to_lowercase().replace("__", "."), k.clone()))
+        })
+        .collect();
+    for (k, v) in &resolved {
+        if defaults.get(k) == Some(v) {
+            continue;
+        }
+        let from = if let Some((_, var)) = env_prefix_keys
+            .iter()
+            .find(|(e, _)| k.starts_with(e.as_str()))
+        {
+            format!("env {var}")
+        } else if set_keys.iter().any(|s| k.starts_with(s.as_str())) {
+            "--set".to_string()
+        } else {
+            "file".to_string()
+        };
+        provenance.insert(k.clone(), from);
+    }
+    // Physical sense, with the place of the offending value.
+    if let Some(Invalid { key, value, why }) = validate(&params).into_iter().next() {
+        let place = match provenance.get(&key).map(String::as_str) {
+            Some("--set") => format!("--set {key}"),
+            Some(e) if e.starts_with("env") => e.to_string(),
+            _ => {
+                let span = find_span(root.get_ref(), &key);
+                return Err(invalid(&p, text, span, &key, &value, &why));
+            }
+        };
+        return Err(ScenarioError::Invalid {
+            place,
+            key,
+            value,
+            why,
+        });
+    }
+    Ok(Scenario {
+        path: path.to_path_buf(),
+        text: text.to_string(),
+        params,
+        repetitions,
+        sweep,
+        provenance,
+    })
+}
+
+fn invalid(
+    p: &str,
+    text: &str,
+    span: Option<Range<usize>>,
+    key: &str,
+    value: &str,
+    why: &str,
+) -> ScenarioError {
+    let place = match span {
+        Some(s) => {
+            let (l, c) = line_col(text, s.start);
+            format!("{p}:{l}:{c}")
+        }
+        None => format!("{p} (default value)"),
+    };
+    ScenarioError::Invalid {
+        place,
+        key: key.into(),
+        value: value.into(),
+        why: why.into(),
+    }
+}
+
+/// Dotted leaf paths of a JSON value.
+pub fn flatten(v: &serde_json::Value) -> BTreeMap<String, serde_json::Value> {
+    fn go(prefix: &str, v: &serde_json::Value, out: &mut BTreeMap<String, serde_json::Value>) {
+        match v {
+            serde_json::Value::Object(m) => {
+                for (k, x) in m {
+                    let key = if prefix.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{prefix}.{k}")
+                    };
+                    go(&key, x, out);
+                }
+            }
+            other => {
+                out.insert(prefix.to_string(), other.clone());
+            }
+        }
+    }
+    let mut out = BTreeMap::new();
+    go("", v, &mut out);
+    out
+}

@@ -1,0 +1,537 @@
+//! The typed parameter tree of one run (SPEC §1–4). Every field carries its
+//! unit, meaning, legal range and default; defaults are the study's values.
+//!
+//! Plain data only: nothing here knows about files. A scenario file holds any
+//! subset of this tree; missing keys take the defaults below, unknown keys are
+//! an error (`deny_unknown_fields`).
+
+use serde::{Deserialize, Serialize};
+
+/// Everything that defines one run. The fully resolved value is written as the
+/// run's `config.toml`; everything but `output` (and `name`/`description`)
+/// enters the run's identity hash.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Params {
+    /// Scenario name; names the output folder `reports/<name>/`. Default "run".
+    pub name: String,
+    /// Free text shown in reports.
+    pub description: String,
+    /// Seed of every random number of the run (bed generation). Default 1.
+    pub seed: u64,
+    /// The container.
+    #[serde(rename = "box")]
+    pub container: BoxParams,
+    /// Uniform body force field.
+    pub gravity: Gravity,
+    /// The granular bed: generated, read from a file, or given as `[[bodies]]`.
+    pub bed: Bed,
+    /// Bead–bead contact parameters (paper eq. 1–4).
+    pub bead: BeadContact,
+    /// Bead–wall contact parameters.
+    pub wall: WallContact,
+    /// The cannonball and its contact parameters.
+    pub ball: Ball,
+    /// Contact sub-models, chosen once for the whole scene.
+    pub contact: ContactModel,
+    /// Time integration.
+    pub integrator: Integrator,
+    /// Neighbour search.
+    pub neighbor: Neighbor,
+    /// Phase 1: settling of the bed before the shot.
+    pub settle: Settle,
+    /// Phase 2 (the shot) stop rules.
+    pub stop: Stop,
+    /// What is written and how often. Not part of the run identity.
+    pub output: Output,
+    /// Explicit bodies. When non-empty they replace the generated bed.
+    pub bodies: Vec<BodySpec>,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Params {
+            name: "run".into(),
+            description: String::new(),
+            seed: 1,
+            container: BoxParams::default(),
+            gravity: Gravity::default(),
+            bed: Bed::default(),
+            bead: BeadContact::default(),
+            wall: WallContact::default(),
+            ball: Ball::default(),
+            contact: ContactModel::default(),
+            integrator: Integrator::default(),
+            neighbor: Neighbor::default(),
+            settle: Settle::default(),
+            stop: Stop::default(),
+            output: Output::default(),
+            bodies: Vec::new(),
+        }
+    }
+}
+
+/// Square box, open at the top (SPEC §1).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BoxParams {
+    /// Side W of the square base [m], > 0. Default 0.4.
+    pub side: f64,
+    /// Side walls at x = 0, x = W, y = 0, y = W. Default true.
+    pub walls: bool,
+    /// Floor at z = 0. Default true.
+    pub floor: bool,
+    /// A body whose centre rises above this height [m] counts as escaped
+    /// (there is no ceiling). > 0. Default 2.0.
+    pub escape_height: f64,
+}
+
+impl Default for BoxParams {
+    fn default() -> Self {
+        BoxParams {
+            side: 0.4,
+            walls: true,
+            floor: true,
+            escape_height: 2.0,
+        }
+    }
+}
+
+/// Gravity as a vector; zero switches the component off.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Gravity {
+    /// Acceleration [m/s²]. Default [0, 0, −9.81].
+    pub vector: [f64; 3],
+}
+
+impl Default for Gravity {
+    fn default() -> Self {
+        Gravity {
+            vector: [0.0, 0.0, -9.81],
+        }
+    }
+}
+
+/// How a bead's mass follows from its diameter.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MassRule {
+    /// m = p_mass · d / d_lo (the paper's rule, used by its figures).
+    Linear,
+    /// m = ρ · π d³ / 6.
+    Density,
+}
+
+/// The granular bed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Bed {
+    /// Number of beads to generate, ≥ 0. Default 2000. 0 means no bed.
+    pub count: usize,
+    /// Smallest bead diameter [m], > 0. Default 0.015.
+    pub d_lo: f64,
+    /// Largest bead diameter [m], ≥ d_lo. Default 0.03.
+    pub d_hi: f64,
+    /// Mass rule: "linear" (default) or "density".
+    pub mass_rule: MassRule,
+    /// Mass of a bead of diameter d_lo under the linear rule [kg], > 0. Default 0.085.
+    pub p_mass: f64,
+    /// Bead density under the density rule [kg/m³], > 0. Default 2500.
+    pub density: f64,
+    /// Read the bed from this extended-XYZ file instead of generating it.
+    /// Relative paths are taken from the scenario file's folder.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub file: Option<String>,
+    /// Generation: beads are placed below this height [m], > 0. Default 2.0.
+    pub max_height: f64,
+    /// Generation: random tries per bead before a new layer is opened, ≥ 1. Default 100.
+    pub attempts: u32,
+}
+
+impl Default for Bed {
+    fn default() -> Self {
+        Bed {
+            count: 2000,
+            d_lo: 0.015,
+            d_hi: 0.03,
+            mass_rule: MassRule::Linear,
+            p_mass: 0.085,
+            density: 2500.0,
+            file: None,
+            max_height: 2.0,
+            attempts: 100,
+        }
+    }
+}
+
+impl Bed {
+    /// Mass of a bead of diameter `d` [kg] under the chosen rule.
+    pub fn mass_of(&self, d: f64) -> f64 {
+        match self.mass_rule {
+            MassRule::Linear => self.p_mass * d / self.d_lo,
+            MassRule::Density => self.density * std::f64::consts::PI * d * d * d / 6.0,
+        }
+    }
+}
+
+/// Linear spring–dashpot parameters of one material pair (SPEC §2).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PairParams {
+    /// Normal stiffness k_n [N/m], > 0. Default 2e6.
+    pub kn: f64,
+    /// Tangential stiffness k_t [N/m], ≥ 0. Default 4e6 (= 2 k_n, the paper).
+    pub kt: f64,
+    /// Normal damping γ [kg/s], ≥ 0. Default 100 (bead–bead), 200 (walls), 50 (ball).
+    pub gamma: f64,
+    /// Coulomb friction coefficient μ (tangential model "coulomb" only), ≥ 0. Default 0.5.
+    pub mu: f64,
+}
+
+impl PairParams {
+    const fn with_gamma(gamma: f64) -> Self {
+        PairParams {
+            kn: 2e6,
+            kt: 4e6,
+            gamma,
+            mu: 0.5,
+        }
+    }
+    /// Paper bead–bead values.
+    pub const fn bead_bead() -> Self {
+        Self::with_gamma(100.0)
+    }
+    /// Paper bead–wall values.
+    pub const fn bead_wall() -> Self {
+        Self::with_gamma(200.0)
+    }
+    /// Paper ball–bead values.
+    pub const fn ball_bead() -> Self {
+        Self::with_gamma(50.0)
+    }
+}
+
+// A pair table in a file may give any subset of its keys; the missing ones take
+// that pair's own defaults, hence one table type per material pair.
+macro_rules! pair_table {
+    ($(#[$doc:meta])* $name:ident, $default:expr) => {
+        $(#[$doc])*
+        #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+        #[serde(deny_unknown_fields, default)]
+        pub struct $name {
+            /// Normal stiffness k_n [N/m], > 0. Default 2e6.
+            pub kn: f64,
+            /// Tangential stiffness k_t [N/m], ≥ 0. Default 4e6 (= 2 k_n).
+            pub kt: f64,
+            /// Normal damping γ [kg/s], ≥ 0.
+            pub gamma: f64,
+            /// Coulomb friction coefficient μ ("coulomb" only), ≥ 0. Default 0.5.
+            pub mu: f64,
+        }
+        impl Default for $name {
+            fn default() -> Self {
+                let p: PairParams = $default;
+                $name {
+                    kn: p.kn,
+                    kt: p.kt,
+                    gamma: p.gamma,
+                    mu: p.mu,
+                }
+            }
+        }
+        impl $name {
+            /// The pair parameters of this table.
+            pub fn pair(&self) -> PairParams {
+                PairParams {
+                    kn: self.kn,
+                    kt: self.kt,
+                    gamma: self.gamma,
+                    mu: self.mu,
+                }
+            }
+        }
+    };
+}
+pair_table!(
+    /// Bead–bead contact parameters; γ defaults to 100 kg/s.
+    BeadContact,
+    PairParams::bead_bead()
+);
+pair_table!(
+    /// Bead–wall contact parameters; γ defaults to 200 kg/s.
+    WallContact,
+    PairParams::bead_wall()
+);
+
+/// The cannonball (SPEC §1) with its contact parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Ball {
+    /// Fire the ball after settling. Default true.
+    pub enabled: bool,
+    /// Diameter D [m], > 0. Default 0.175.
+    pub diameter: f64,
+    /// Mass [kg], > 0. Default 17.5.
+    pub mass: f64,
+    /// Launch speed [m/s], ≥ 0. Default 20.
+    pub speed: f64,
+    /// Angle θ from the horizontal in the y–z plane [deg], in (0, 180);
+    /// velocity v·(0, −cos θ, −sin θ). Default 90 (straight down).
+    pub angle: f64,
+    /// Gap between the highest bead centre and the ball's lowest point [m], ≥ 0. Default 0.1.
+    pub gap: f64,
+    /// Ball–bead normal stiffness [N/m], > 0. Default 2e6.
+    pub kn: f64,
+    /// Ball–bead tangential stiffness [N/m], ≥ 0. Default 4e6.
+    pub kt: f64,
+    /// Ball–bead normal damping [kg/s], ≥ 0. Default 50.
+    pub gamma: f64,
+    /// Ball–bead friction coefficient ("coulomb" only), ≥ 0. Default 0.5.
+    pub mu: f64,
+    /// Ball–wall normal stiffness [N/m], > 0. Default 2e6.
+    pub wall_kn: f64,
+    /// Ball–wall tangential stiffness [N/m], ≥ 0. Default 4e6.
+    pub wall_kt: f64,
+    /// Ball–wall normal damping [kg/s], ≥ 0. Default 200.
+    pub wall_gamma: f64,
+    /// Ball–wall friction coefficient ("coulomb" only), ≥ 0. Default 0.5.
+    pub wall_mu: f64,
+}
+
+impl Default for Ball {
+    fn default() -> Self {
+        let b = PairParams::ball_bead();
+        let w = PairParams::bead_wall();
+        Ball {
+            enabled: true,
+            diameter: 0.175,
+            mass: 17.5,
+            speed: 20.0,
+            angle: 90.0,
+            gap: 0.1,
+            kn: b.kn,
+            kt: b.kt,
+            gamma: b.gamma,
+            mu: b.mu,
+            wall_kn: w.kn,
+            wall_kt: w.kt,
+            wall_gamma: w.gamma,
+            wall_mu: w.mu,
+        }
+    }
+}
+
+impl Ball {
+    /// Ball–bead pair parameters.
+    pub fn bead_pair(&self) -> PairParams {
+        PairParams {
+            kn: self.kn,
+            kt: self.kt,
+            gamma: self.gamma,
+            mu: self.mu,
+        }
+    }
+    /// Ball–wall pair parameters.
+    pub fn wall_pair(&self) -> PairParams {
+        PairParams {
+            kn: self.wall_kn,
+            kt: self.wall_kt,
+            gamma: self.wall_gamma,
+            mu: self.wall_mu,
+        }
+    }
+}
+
+/// Tangential contact sub-model (SPEC §2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Tangential {
+    /// F_t = −k_t ξ t̂, history-free, no rotation (the paper's model).
+    Paper,
+    /// No tangential force.
+    None,
+    /// Linear history spring capped at μ|F_n| (Cundall–Strack, LAMMPS
+    /// `hooke/history` without tangential damping), with rotation.
+    Coulomb,
+}
+
+/// Contact sub-models of the scene.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ContactModel {
+    /// "paper" (default), "none" or "coulomb".
+    pub tangential: Tangential,
+    /// Clamp the normal force at F_n ≥ 0 (no attraction at the end of a damped
+    /// contact). Default false (the paper's linear dashpot).
+    pub clamp: bool,
+}
+
+impl Default for ContactModel {
+    fn default() -> Self {
+        ContactModel {
+            tangential: Tangential::Paper,
+            clamp: false,
+        }
+    }
+}
+
+/// Time-integration scheme.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Scheme {
+    /// Beeman predictor–corrector (SPEC §3, the paper's).
+    Beeman,
+    /// Velocity Verlet (forces evaluated with the half-step velocity).
+    Verlet,
+}
+
+/// Time integration.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Integrator {
+    /// "beeman" (default) or "verlet".
+    pub scheme: Scheme,
+    /// Time step [s], > 0. Default 1e-5.
+    pub dt: f64,
+}
+
+impl Default for Integrator {
+    fn default() -> Self {
+        Integrator {
+            scheme: Scheme::Beeman,
+            dt: 1e-5,
+        }
+    }
+}
+
+/// Neighbour search: cell lists feeding Verlet lists with a skin.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Neighbor {
+    /// Verlet skin [m], > 0: lists are rebuilt when a body has moved skin/2.
+    /// Default 0.003. Changes the cost, never the result beyond round-off.
+    pub skin: f64,
+}
+
+impl Default for Neighbor {
+    fn default() -> Self {
+        Neighbor { skin: 0.003 }
+    }
+}
+
+/// Phase 1 (SPEC §4): release the bed from rest until it settles.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Settle {
+    /// Run the settle phase. Default true.
+    pub enabled: bool,
+    /// Stop rules are checked only after this time [s], ≥ 0. Default 0.4.
+    pub min_time: f64,
+    /// Hard cap [s], > min_time. A bed that hits it is used but flagged. Default 1.5.
+    pub max_time: f64,
+    /// Settled when the kinetic energy is below this [J], ≥ 0. Default 1e-3.
+    pub ke_threshold: f64,
+    /// Stagnant when the kinetic energy changed by less than this [J] over
+    /// `window_steps`, ≥ 0. Default 1e-3.
+    pub delta_threshold: f64,
+    /// Steps between stop-rule checks, ≥ 1. Default 100.
+    pub window_steps: u32,
+}
+
+impl Default for Settle {
+    fn default() -> Self {
+        Settle {
+            enabled: true,
+            min_time: 0.4,
+            max_time: 1.5,
+            ke_threshold: 1e-3,
+            delta_threshold: 1e-3,
+            window_steps: 100,
+        }
+    }
+}
+
+/// Phase 2 (the shot) stop rules (SPEC §4) and the runtime guard.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Stop {
+    /// Stop rules on the kinetic energy apply only after this time [s], ≥ 0. Default 0.6.
+    pub min_time: f64,
+    /// Hard cap [s], > 0; reaching it is flagged. Default 3.0.
+    pub max_time: f64,
+    /// Done when the kinetic energy is below this [J], ≥ 0. Default 1e-3.
+    pub ke_threshold: f64,
+    /// Done when the kinetic energy changed by less than this [J] over
+    /// `window_steps`, ≥ 0. Default 1e-3.
+    pub delta_threshold: f64,
+    /// Steps between stop-rule checks, ≥ 1. Default 100.
+    pub window_steps: u32,
+    /// Runtime guard: a run whose largest overlap exceeds this fraction of the
+    /// smaller diameter is stopped as unstable, in (0, 1]. Default 0.5.
+    pub max_overlap_ratio: f64,
+}
+
+impl Default for Stop {
+    fn default() -> Self {
+        Stop {
+            min_time: 0.6,
+            max_time: 3.0,
+            ke_threshold: 1e-3,
+            delta_threshold: 1e-3,
+            window_steps: 100,
+            max_overlap_ratio: 0.5,
+        }
+    }
+}
+
+/// Output settings. They change what is written, never the physics.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Output {
+    /// Sampling interval of the observables [s], > 0. Default 1e-3.
+    pub sample_every: f64,
+    /// Write a full trajectory frame every this many seconds [s]; unset = none.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub trajectory_every: Option<f64>,
+}
+
+impl Default for Output {
+    fn default() -> Self {
+        Output {
+            sample_every: 1e-3,
+            trajectory_every: None,
+        }
+    }
+}
+
+/// Material of an explicit body.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Material {
+    /// A bead: bead–bead and bead–wall parameters.
+    Bead,
+    /// A ball: ball–bead and ball–wall parameters, handled as a large body.
+    Ball,
+}
+
+/// One explicit body (`[[bodies]]`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BodySpec {
+    /// Centre [m].
+    pub pos: [f64; 3],
+    /// Velocity [m/s]. Default 0.
+    #[serde(default)]
+    pub vel: [f64; 3],
+    /// Diameter [m], > 0.
+    pub diameter: f64,
+    /// Mass [kg], > 0.
+    pub mass: f64,
+    /// "bead" (default) or "ball".
+    #[serde(default = "default_material")]
+    pub material: Material,
+}
+
+fn default_material() -> Material {
+    Material::Bead
+}

@@ -1,0 +1,216 @@
+//! Physical sense of a parameter set, checked before anything runs. Each
+//! finding names the key, the value and the legal range.
+
+use super::params::Params;
+
+/// One invalid value.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Invalid {
+    pub key: String,
+    pub value: String,
+    pub why: String,
+}
+
+/// Every problem of `p`, in a fixed order (empty when it is sound).
+pub fn validate(p: &Params) -> Vec<Invalid> {
+    let mut out = Vec::new();
+    let mut check = |ok: bool, key: &str, value: String, why: &str| {
+        if !ok {
+            out.push(Invalid {
+                key: key.into(),
+                value,
+                why: why.into(),
+            });
+        }
+    };
+    let pos = |x: f64| x.is_finite() && x > 0.0;
+    let nonneg = |x: f64| x.is_finite() && x >= 0.0;
+    macro_rules! f {
+        ($key:literal, $v:expr, $test:expr, $why:literal) => {
+            check($test($v), $key, format!("{}", $v), $why)
+        };
+    }
+    f!("box.side", p.container.side, pos, "must be > 0 m");
+    f!(
+        "box.escape_height",
+        p.container.escape_height,
+        pos,
+        "must be > 0 m"
+    );
+    check(
+        p.gravity.vector.iter().all(|g| g.is_finite()),
+        "gravity.vector",
+        format!("{:?}", p.gravity.vector),
+        "must be finite",
+    );
+    f!("bed.d_lo", p.bed.d_lo, pos, "must be > 0 m");
+    f!("bed.d_hi", p.bed.d_hi, pos, "must be > 0 m");
+    check(
+        p.bed.d_lo <= p.bed.d_hi,
+        "bed.d_lo",
+        format!("{}", p.bed.d_lo),
+        &format!("must be ≤ bed.d_hi = {}", p.bed.d_hi),
+    );
+    check(
+        p.bed.count == 0 || p.bed.d_hi < p.container.side,
+        "bed.d_hi",
+        format!("{}", p.bed.d_hi),
+        &format!(
+            "must be < box.side = {} m (beads must fit the box)",
+            p.container.side
+        ),
+    );
+    f!("bed.p_mass", p.bed.p_mass, pos, "must be > 0 kg");
+    f!("bed.density", p.bed.density, pos, "must be > 0 kg/m³");
+    f!("bed.max_height", p.bed.max_height, pos, "must be > 0 m");
+    check(
+        p.bed.attempts >= 1,
+        "bed.attempts",
+        p.bed.attempts.to_string(),
+        "must be ≥ 1",
+    );
+    for (t, c) in [
+        ("bead", p.bead.pair()),
+        ("wall", p.wall.pair()),
+        ("ball", p.ball.bead_pair()),
+    ] {
+        check(
+            pos(c.kn),
+            &format!("{t}.kn"),
+            c.kn.to_string(),
+            "must be > 0 N/m",
+        );
+        check(
+            nonneg(c.kt),
+            &format!("{t}.kt"),
+            c.kt.to_string(),
+            "must be ≥ 0 N/m",
+        );
+        check(
+            nonneg(c.gamma),
+            &format!("{t}.gamma"),
+            c.gamma.to_string(),
+            "must be ≥ 0 kg/s",
+        );
+        check(
+            nonneg(c.mu),
+            &format!("{t}.mu"),
+            c.mu.to_string(),
+            "must be ≥ 0",
+        );
+    }
+    let bw = p.ball.wall_pair();
+    f!("ball.wall_kn", bw.kn, pos, "must be > 0 N/m");
+    f!("ball.wall_kt", bw.kt, nonneg, "must be ≥ 0 N/m");
+    f!("ball.wall_gamma", bw.gamma, nonneg, "must be ≥ 0 kg/s");
+    f!("ball.wall_mu", bw.mu, nonneg, "must be ≥ 0");
+    f!("ball.diameter", p.ball.diameter, pos, "must be > 0 m");
+    f!("ball.mass", p.ball.mass, pos, "must be > 0 kg");
+    f!("ball.speed", p.ball.speed, nonneg, "must be ≥ 0 m/s");
+    f!("ball.gap", p.ball.gap, nonneg, "must be ≥ 0 m");
+    check(
+        p.ball.angle > 0.0 && p.ball.angle < 180.0,
+        "ball.angle",
+        p.ball.angle.to_string(),
+        "must be in (0, 180) degrees from the horizontal",
+    );
+    check(
+        !p.ball.enabled || !p.container.walls || p.ball.diameter < p.container.side,
+        "ball.diameter",
+        p.ball.diameter.to_string(),
+        &format!("must be < box.side = {} m", p.container.side),
+    );
+    f!("integrator.dt", p.integrator.dt, pos, "must be > 0 s");
+    f!("neighbor.skin", p.neighbor.skin, pos, "must be > 0 m");
+    f!(
+        "settle.min_time",
+        p.settle.min_time,
+        nonneg,
+        "must be ≥ 0 s"
+    );
+    check(
+        p.settle.max_time.is_finite() && p.settle.max_time > p.settle.min_time,
+        "settle.max_time",
+        p.settle.max_time.to_string(),
+        &format!("must be > settle.min_time = {} s", p.settle.min_time),
+    );
+    f!(
+        "settle.ke_threshold",
+        p.settle.ke_threshold,
+        nonneg,
+        "must be ≥ 0 J"
+    );
+    f!(
+        "settle.delta_threshold",
+        p.settle.delta_threshold,
+        nonneg,
+        "must be ≥ 0 J"
+    );
+    check(
+        p.settle.window_steps >= 1,
+        "settle.window_steps",
+        p.settle.window_steps.to_string(),
+        "must be ≥ 1",
+    );
+    f!("stop.min_time", p.stop.min_time, nonneg, "must be ≥ 0 s");
+    f!("stop.max_time", p.stop.max_time, pos, "must be > 0 s");
+    f!(
+        "stop.ke_threshold",
+        p.stop.ke_threshold,
+        nonneg,
+        "must be ≥ 0 J"
+    );
+    f!(
+        "stop.delta_threshold",
+        p.stop.delta_threshold,
+        nonneg,
+        "must be ≥ 0 J"
+    );
+    check(
+        p.stop.window_steps >= 1,
+        "stop.window_steps",
+        p.stop.window_steps.to_string(),
+        "must be ≥ 1",
+    );
+    check(
+        p.stop.max_overlap_ratio > 0.0 && p.stop.max_overlap_ratio <= 1.0,
+        "stop.max_overlap_ratio",
+        p.stop.max_overlap_ratio.to_string(),
+        "must be in (0, 1]",
+    );
+    f!(
+        "output.sample_every",
+        p.output.sample_every,
+        pos,
+        "must be > 0 s"
+    );
+    if let Some(t) = p.output.trajectory_every {
+        check(
+            pos(t),
+            "output.trajectory_every",
+            t.to_string(),
+            "must be > 0 s",
+        );
+    }
+    for (k, b) in p.bodies.iter().enumerate() {
+        check(
+            pos(b.diameter),
+            &format!("bodies.{k}.diameter"),
+            b.diameter.to_string(),
+            "must be > 0 m",
+        );
+        check(
+            pos(b.mass),
+            &format!("bodies.{k}.mass"),
+            b.mass.to_string(),
+            "must be > 0 kg",
+        );
+        check(
+            b.pos.iter().chain(b.vel.iter()).all(|x| x.is_finite()),
+            &format!("bodies.{k}.pos"),
+            format!("{:?}", b.pos),
+            "must be finite",
+        );
+    }
+    out
+}

@@ -1,0 +1,83 @@
+//! Helpers shared by the integration tests.
+#![allow(dead_code)]
+
+use cannonball::engine::world::{Model, World};
+use cannonball::engine::{BodyInit, V3};
+use cannonball::scenario::Params;
+use cannonball::scenario::params::{Material, Scheme};
+
+/// Parameters of a bare scene: no gravity, no box, no ball, no settle.
+pub fn bare() -> Params {
+    let mut p = Params::default();
+    p.gravity.vector = [0.0; 3];
+    p.container.walls = false;
+    p.container.floor = false;
+    p.ball.enabled = false;
+    p.settle.enabled = false;
+    p.bed.count = 0;
+    p
+}
+
+pub fn bead(id: u32, pos: [f64; 3], vel: [f64; 3], d: f64, m: f64) -> BodyInit {
+    BodyInit {
+        id,
+        pos: V3::from(pos),
+        vel: V3::from(vel),
+        omega: V3::zeros(),
+        radius: 0.5 * d,
+        mass: m,
+        material: Material::Bead,
+    }
+}
+
+pub fn ball(id: u32, pos: [f64; 3], vel: [f64; 3], d: f64, m: f64) -> BodyInit {
+    BodyInit {
+        material: Material::Ball,
+        ..bead(id, pos, vel, d, m)
+    }
+}
+
+pub fn world(p: &Params, bodies: &[BodyInit]) -> World {
+    World::new(Model::from_params(p), bodies)
+}
+
+/// All bodies' momentum.
+pub fn momentum(w: &World) -> V3 {
+    let mut m = V3::zeros();
+    for b in [&w.beads, &w.large] {
+        for i in 0..b.len() {
+            m += b.v[i] * b.mass[i];
+        }
+    }
+    m
+}
+
+/// Step through one collision. Returns (steps with geometric overlap, steps
+/// with a non-zero force): they differ for clamped contacts, whose force
+/// vanishes before the overlap does.
+pub fn collide(w: &mut World, max_steps: usize) -> (usize, usize) {
+    let (mut overlap, mut force) = (0usize, 0usize);
+    let mut started = false;
+    for _ in 0..max_steps {
+        w.step();
+        let c = w.observe(None).contacts;
+        if c > 0 {
+            started = true;
+            overlap += 1;
+            if w.beads.a.iter().any(|a| a.norm() > 0.0) {
+                force += 1;
+            }
+        } else if started {
+            return (overlap, force);
+        }
+    }
+    panic!("collision did not finish in {max_steps} steps");
+}
+
+pub fn schemes() -> [Scheme; 2] {
+    [Scheme::Beeman, Scheme::Verlet]
+}
+
+pub fn rel(a: f64, b: f64) -> f64 {
+    ((a - b) / b).abs()
+}
