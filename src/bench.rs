@@ -20,11 +20,19 @@ pub struct BenchResult {
     pub impact_nt: f64,
     pub threads: usize,
     pub peak_rss_bytes: u64,
+    /// One-thread figures per CPU second of the worker (robust to other load
+    /// on a shared machine; 10 ms resolution).
+    pub settle_1t_cpu: f64,
+    pub impact_1t_cpu: f64,
     pub beads: usize,
     pub settle_steps: u64,
     pub impact_steps: u64,
     /// The 1-thread and n-thread runs ended in bit-identical states.
     pub identical: bool,
+    /// Neighbour-list rebuilds and listed pairs at the end, per phase.
+    pub settle_list_builds: u64,
+    pub impact_list_builds: u64,
+    pub impact_pairs: usize,
 }
 
 /// Peak resident memory of this process (VmHWM), bytes.
@@ -41,14 +49,31 @@ pub fn peak_rss_bytes() -> u64 {
         .map_or(0, |kb| kb * 1024)
 }
 
-fn timed(pool: &rayon::ThreadPool, mut w: World, steps: u64) -> (f64, World) {
+/// CPU time of the calling thread [s] (utime + stime from /proc, 10 ms ticks).
+fn thread_cpu_seconds() -> f64 {
+    std::fs::read_to_string("/proc/thread-self/stat")
+        .ok()
+        .and_then(|s| {
+            let rest = &s[s.rfind(')')? + 2..];
+            let f: Vec<&str> = rest.split_whitespace().collect();
+            Some((f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?) / 100.0)
+        })
+        .unwrap_or(f64::NAN)
+}
+
+/// Step `w` on `pool`; returns (particle-steps per wall second, per CPU
+/// second of the calling worker thread, the world).
+fn timed(pool: &rayon::ThreadPool, mut w: World, steps: u64) -> (f64, f64, World) {
     pool.install(|| {
+        let c0 = thread_cpu_seconds();
         let t0 = Instant::now();
         for _ in 0..steps {
             w.step();
         }
         let s = t0.elapsed().as_secs_f64();
-        (w.len() as f64 * steps as f64 / s, w)
+        let c = thread_cpu_seconds() - c0;
+        let work = w.len() as f64 * steps as f64;
+        (work / s, work / c, w)
     })
 }
 
@@ -69,9 +94,10 @@ pub fn run(beads: usize, settle_steps: u64, impact_steps: u64, threads: usize) -
             .expect("thread pool")
     };
     let (p1, pn) = (pool(1), pool(threads));
-    let (settle_1t, w1) = timed(&p1, World::new(model, &bodies), settle_steps);
-    let (settle_nt, wn) = timed(&pn, World::new(model, &bodies), settle_steps);
+    let (settle_1t, settle_1t_cpu, w1) = timed(&p1, World::new(model, &bodies), settle_steps);
+    let (settle_nt, _, wn) = timed(&pn, World::new(model, &bodies), settle_steps);
     let mut identical = same(&w1, &wn);
+    let settle_list_builds = wn.list_stats().1;
     // A settled bed for the impact (not timed).
     let prepared = pn.install(|| settle_phase(&p, bodies, &mut Collect::default()));
     let shot = || {
@@ -80,9 +106,10 @@ pub fn run(beads: usize, settle_steps: u64, impact_steps: u64, threads: usize) -
         w.add_large(ball_body(&p, top, u32::MAX));
         w
     };
-    let (impact_1t, w1) = timed(&p1, shot(), impact_steps);
-    let (impact_nt, wn) = timed(&pn, shot(), impact_steps);
+    let (impact_1t, impact_1t_cpu, w1) = timed(&p1, shot(), impact_steps);
+    let (impact_nt, _, wn) = timed(&pn, shot(), impact_steps);
     identical &= same(&w1, &wn);
+    let (impact_pairs, impact_list_builds) = wn.list_stats();
     BenchResult {
         settle_1t,
         impact_1t,
@@ -90,9 +117,14 @@ pub fn run(beads: usize, settle_steps: u64, impact_steps: u64, threads: usize) -
         impact_nt,
         threads,
         peak_rss_bytes: peak_rss_bytes(),
+        settle_1t_cpu,
+        impact_1t_cpu,
         beads,
         settle_steps,
         impact_steps,
         identical,
+        settle_list_builds,
+        impact_list_builds,
+        impact_pairs,
     }
 }

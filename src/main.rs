@@ -109,6 +109,14 @@ fn main() -> ExitCode {
                     "  1 vs {} threads bit-identical: {}",
                     r.threads, r.identical
                 );
+                println!(
+                    "  per CPU second   : settle {:.3e}, impact {:.3e} (1 thread)",
+                    r.settle_1t_cpu, r.impact_1t_cpu
+                );
+                println!(
+                    "  list rebuilds    : settle {}, impact {} ({} pairs listed at the end)",
+                    r.settle_list_builds, r.impact_list_builds, r.impact_pairs
+                );
             }
             ExitCode::SUCCESS
         }

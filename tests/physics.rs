@@ -386,3 +386,29 @@ fn neighbour_lists_find_every_contact() {
     assert_eq!(o.contacts, brute);
     let _ = V3::zeros();
 }
+
+#[test]
+fn regression_head_on_paper_friction_ignores_round_off_sliding() {
+    // The paper's F_t = −k_t ξ t̂ has full strength for any v_t ≠ 0. In a
+    // head-on impact v_t is zero up to round-off, and a round-off t̂ must not
+    // add k_t ξ along the line of centres: the restitution must be the
+    // normal-only closed form.
+    let (d, m, v0) = (0.02, 0.1, 0.5);
+    let osc = Oscillator::new(2e6, 100.0, 0.05);
+    let mut p = bare();
+    p.integrator.dt = osc.contact_time() / 200.0;
+    let u = V3::new(1.0, 0.0, 0.0);
+    let sep = u * (d + 1e-4);
+    let bodies = [
+        bead(1, [0.0; 3], (u * v0).into(), d, m),
+        bead(2, sep.into(), (-u * v0).into(), d, m),
+    ];
+    let mut w = world(&p, &bodies);
+    collide(&mut w, 100_000);
+    let e = -(w.beads.v[0] - w.beads.v[1]).dot(&u) / (2.0 * v0);
+    assert!(
+        rel(e, osc.restitution()) < 0.01,
+        "e = {e} vs {}",
+        osc.restitution()
+    );
+}

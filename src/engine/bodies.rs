@@ -23,8 +23,11 @@ pub struct BodyInit {
 #[derive(Debug, Clone, Default)]
 pub struct Bodies {
     pub id: Vec<u32>,
-    /// Position at the current time (after a predictor: at t + dt).
+    /// Position at the current time.
     pub x: Vec<V3>,
+    /// Predicted position for the next step (double buffer of `x`: the fused
+    /// corrector of one step writes the predictor of the next here).
+    pub xn: Vec<V3>,
     /// Velocity at the current time.
     pub v: Vec<V3>,
     /// Velocity the forces are evaluated with (Beeman's predicted velocity,
@@ -52,6 +55,7 @@ impl Bodies {
         let mut b = Bodies {
             id: init.iter().map(|b| b.id).collect(),
             x: init.iter().map(|b| b.pos).collect(),
+            xn: init.iter().map(|b| b.pos).collect(),
             v: init.iter().map(|b| b.vel).collect(),
             vp: init.iter().map(|b| b.vel).collect(),
             a: vec![V3::zeros(); n],

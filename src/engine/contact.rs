@@ -67,7 +67,10 @@ impl Tangential for PaperTangential {
     fn force(c: &PairCoef, xi: f64, _: f64, n: &V3, vc: &V3, vn: f64, _: &mut V3, _: f64) -> V3 {
         let vt = vc - n * vn;
         let s = vt.norm_squared();
-        if s > 0.0 {
+        // t̂ is undefined at v_t = 0; a v_t at round-off level (|v_t| below
+        // 1e-12 |v|, e.g. a head-on impact) must not pick a direction and
+        // apply the full k_t ξ along it.
+        if s > 1e-24 * vc.norm_squared() {
             vt * (-c.kt * xi / s.sqrt())
         } else {
             V3::zeros()

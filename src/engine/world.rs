@@ -23,23 +23,44 @@ pub struct Walls {
     pub side: Option<f64>,
     /// Floor at z = 0.
     pub floor: bool,
+    /// The planes as (history slot, axis, position, inward sign), resolved once.
+    planes: [(usize, usize, f64, f64); 5],
+    count: usize,
 }
 
 impl Walls {
-    /// Planes as (slot, axis, position, inward sign).
-    fn planes(&self) -> impl Iterator<Item = (usize, usize, f64, f64)> + '_ {
-        let side = self.side.into_iter().flat_map(|w| {
-            [
+    pub fn new(side: Option<f64>, floor: bool) -> Self {
+        let mut planes = [(0, 0, 0.0, 0.0); 5];
+        let mut count = 0;
+        if let Some(w) = side {
+            for p in [
                 (0, 0, 0.0, 1.0),
                 (1, 0, w, -1.0),
                 (2, 1, 0.0, 1.0),
                 (3, 1, w, -1.0),
-            ]
-        });
-        side.chain(self.floor.then_some((4, 2, 0.0, 1.0)))
+            ] {
+                planes[count] = p;
+                count += 1;
+            }
+        }
+        if floor {
+            planes[count] = (4, 2, 0.0, 1.0);
+            count += 1;
+        }
+        Walls {
+            side,
+            floor,
+            planes,
+            count,
+        }
+    }
+    /// Planes as (slot, axis, position, inward sign).
+    #[inline(always)]
+    pub fn planes(&self) -> &[(usize, usize, f64, f64)] {
+        &self.planes[..self.count]
     }
     pub fn any(&self) -> bool {
-        self.side.is_some() || self.floor
+        self.count > 0
     }
 }
 
@@ -77,10 +98,10 @@ impl Model {
             scheme: p.integrator.scheme,
             dt: p.integrator.dt,
             gravity: (g != V3::zeros()).then_some(g),
-            walls: Walls {
-                side: p.container.walls.then_some(p.container.side),
-                floor: p.container.floor,
-            },
+            walls: Walls::new(
+                p.container.walls.then_some(p.container.side),
+                p.container.floor,
+            ),
             skin: p.neighbor.skin,
             bead_bead: pairs[0].into(),
             bead_wall: pairs[1].into(),
@@ -151,6 +172,8 @@ pub struct World {
     pub counters: Counters,
     nl: VerletList,
     list_dirty: bool,
+    /// Largest squared distance of a predicted bead position from `x_ref`.
+    pending_maxd2: f64,
     fpair: Vec<V3>,
     tpair: Vec<V3>,
     shear: Vec<V3>,
@@ -170,11 +193,12 @@ impl World {
     /// Assemble a world from a model and bodies. Balls become large bodies.
     pub fn new(model: Model, bodies: &[BodyInit]) -> Self {
         let rot = model.rotation();
-        let beads: Vec<BodyInit> = bodies
+        let mut beads: Vec<BodyInit> = bodies
             .iter()
             .filter(|b| b.material == Material::Bead)
             .cloned()
             .collect();
+        //spatial_order(&mut beads);
         let large: Vec<BodyInit> = bodies
             .iter()
             .filter(|b| b.material == Material::Ball)
@@ -190,6 +214,7 @@ impl World {
             counters: Counters::default(),
             nl: VerletList::new(model.skin),
             list_dirty: true,
+            pending_maxd2: 0.0,
             fpair: Vec::new(),
             tpair: Vec::new(),
             shear: Vec::new(),
@@ -222,7 +247,7 @@ impl World {
             },
             large_f: vec![V3::zeros(); nl_],
             large_t: vec![V3::zeros(); nl_],
-            chunk: 128,
+            chunk: 512,
         };
         w.init_accelerations();
         w
@@ -288,9 +313,10 @@ impl World {
         let beeman = self.model.scheme == Scheme::Beeman;
         let half_skin2 = 0.25 * self.model.skin * self.model.skin;
         if !init {
-            let maxd2 = predict(&mut self.beads, &self.nl.x_ref, dt, beeman, self.chunk);
-            predict(&mut self.large, &[], dt, beeman, usize::MAX);
-            if maxd2 > half_skin2 {
+            // The previous step predicted x(t + dt) into `xn`.
+            std::mem::swap(&mut self.beads.x, &mut self.beads.xn);
+            std::mem::swap(&mut self.large.x, &mut self.large.xn);
+            if self.pending_maxd2 > half_skin2 {
                 self.list_dirty = true;
             }
         }
@@ -320,7 +346,7 @@ impl World {
         if !self.large.is_empty() {
             self.large_pass::<T, DAMP, CLAMP>();
         }
-        self.gather_correct::<T, DAMP, CLAMP>(init, beeman);
+        self.pending_maxd2 = self.gather_correct::<T, DAMP, CLAMP>(init, beeman);
         if !self.large.is_empty() {
             let g = self.model.gravity.unwrap_or_else(V3::zeros);
             let rot = T::ROTATION;
@@ -351,6 +377,14 @@ impl World {
                         beeman,
                         dt,
                     );
+                }
+            }
+            for i in 0..b.len() {
+                let (xn, vp) = predict_one(&b.x[i], &b.v[i], &b.a[i], &b.a_prev[i], dt, beeman);
+                b.xn[i] = xn;
+                b.vp[i] = vp;
+                if rot {
+                    b.wp[i] = predict_spin(&b.w[i], &b.alpha[i], &b.alpha_prev[i], dt, beeman);
                 }
             }
             self.large_f.iter_mut().for_each(|f| *f = V3::zeros());
@@ -416,7 +450,7 @@ impl World {
                             continue;
                         }
                         let r = r2.sqrt();
-                        let nrm = d / r;
+                        let nrm = d * (1.0 / r);
                         let mut vc = vi - b.vp[j];
                         if T::ROTATION {
                             vc -= (b.wp[i] * ri + b.wp[j] * b.radius[j]).cross(&nrm);
@@ -461,7 +495,7 @@ impl World {
                     continue;
                 }
                 let r = r2.sqrt();
-                let nrm = d / r;
+                let nrm = d * (1.0 / r);
                 let mut vc = bd.vp[i] - vb;
                 if T::ROTATION {
                     vc -= (bd.wp[i] * bd.radius[i] + lg.wp[b] * rb).cross(&nrm);
@@ -488,7 +522,7 @@ impl World {
                     continue;
                 }
                 let r = r2.sqrt();
-                let nrm = d / r;
+                let nrm = d * (1.0 / r);
                 let mut vc = vb - lg.vp[b2];
                 if T::ROTATION {
                     vc -= (lg.wp[b] * rb + lg.wp[b2] * lg.radius[b2]).cross(&nrm);
@@ -524,12 +558,14 @@ impl World {
     }
 
     /// Per bead: gather pair slots in a fixed order, add walls and gravity,
-    /// then correct (or start up) the integrator.
+    /// correct (or start up) the integrator, then predict the next step into
+    /// `xn`/`vp` (fused, so each bead's state is touched once per step).
+    /// Returns the largest squared distance of a prediction from `x_ref`.
     fn gather_correct<T: Tangential, const DAMP: bool, const CLAMP: bool>(
         &mut self,
         init: bool,
         beeman: bool,
-    ) {
+    ) -> f64 {
         let n = self.beads.len();
         let dt = self.model.dt;
         let g = self.model.gravity.unwrap_or_else(V3::zeros);
@@ -540,12 +576,17 @@ impl World {
         let fpair = &self.fpair;
         let tpair = &self.tpair;
         let b = &mut self.beads;
-        let (x, vp, wp, radius, inv_mass, inv_inertia) =
-            (&b.x, &b.vp, &b.wp, &b.radius, &b.inv_mass, &b.inv_inertia);
+        let (x, radius, inv_mass, inv_inertia) = (&b.x, &b.radius, &b.inv_mass, &b.inv_inertia);
+        let x_ref = &nl.x_ref;
         let (v, a, a_prev) = (
             Ptr::new(&mut b.v),
             Ptr::new(&mut b.a),
             Ptr::new(&mut b.a_prev),
+        );
+        let (xn, vp, wp) = (
+            Ptr::new(&mut b.xn),
+            Ptr::new(&mut b.vp),
+            Ptr::new(&mut b.wp),
         );
         let (w, al, al_prev) = (
             Ptr::new(&mut b.w),
@@ -558,9 +599,10 @@ impl World {
         par_ranges(
             n,
             self.chunk,
-            (),
+            0.0f64,
             |range| {
                 let mut dummy = [V3::zeros(); 5];
+                let mut maxd2 = 0.0f64;
                 for i in range {
                     let mut f = V3::zeros();
                     let own = nl.start[i] as usize..nl.start[i + 1] as usize;
@@ -581,7 +623,8 @@ impl World {
                         }
                         tq *= -radius[i];
                     }
-                    // SAFETY (all Ptr uses below): index i belongs to this task only.
+                    // SAFETY (all Ptr uses below): index i belongs to this task
+                    // only, and no other task reads it during this pass.
                     if has_large {
                         let fl = unsafe { flb.at(i) };
                         f += *fl;
@@ -592,49 +635,46 @@ impl World {
                             *tl = V3::zeros();
                         }
                     }
+                    let vpi = unsafe { vp.at(i) };
+                    let wpi = if T::ROTATION {
+                        unsafe { *wp.at(i) }
+                    } else {
+                        V3::zeros()
+                    };
                     if walls.any() {
-                        let wi = if T::ROTATION { wp[i] } else { V3::zeros() };
                         let shear = if T::HISTORY {
                             unsafe { wsh.at(i) }
                         } else {
                             &mut dummy
                         };
                         let (fw, tw) = wall_forces::<T, DAMP, CLAMP>(
-                            &walls, &cw, &x[i], &vp[i], &wi, radius[i], shear, dt,
+                            &walls, &cw, &x[i], vpi, &wpi, radius[i], shear, dt,
                         );
                         f += fw;
                         tq += tw;
                     }
                     let a_new = f * inv_mass[i] + g;
                     unsafe {
-                        apply_at(
-                            v.at(i),
-                            &vp[i],
-                            a.at(i),
-                            a_prev.at(i),
-                            a_new,
-                            init,
-                            beeman,
-                            dt,
-                        );
+                        let (vi, ai, api) = (v.at(i), a.at(i), a_prev.at(i));
+                        apply_at(vi, vpi, ai, api, a_new, init, beeman, dt);
+                        let (xni, vpn) = predict_one(&x[i], vi, ai, api, dt, beeman);
+                        *xn.at(i) = xni;
+                        *vpi = vpn;
+                        if let Some(r) = x_ref.get(i) {
+                            maxd2 = maxd2.max((xni - r).norm_squared());
+                        }
                         if T::ROTATION {
                             let al_new = tq * inv_inertia[i];
-                            apply_at(
-                                w.at(i),
-                                &wp[i],
-                                al.at(i),
-                                al_prev.at(i),
-                                al_new,
-                                init,
-                                beeman,
-                                dt,
-                            );
+                            let (wi, ali, alpi) = (w.at(i), al.at(i), al_prev.at(i));
+                            apply_at(wi, &wpi, ali, alpi, al_new, init, beeman, dt);
+                            *wp.at(i) = predict_spin(wi, ali, alpi, dt, beeman);
                         }
                     }
                 }
+                maxd2
             },
-            |_, _| (),
-        );
+            f64::max,
+        )
     }
 
     /// Observables of the current state (SPEC §5), computed serially in a
@@ -660,7 +700,7 @@ impl World {
                     note(rs - r, 2.0 * b.radius[i].min(b.radius[j]), c.bead_bead.kn);
                 }
             }
-            for (_, axis, pos, sign) in c.walls.planes() {
+            for &(_, axis, pos, sign) in c.walls.planes() {
                 let xi = b.radius[i] - sign * (b.x[i][axis] - pos);
                 if xi > 0.0 {
                     note(xi, 2.0 * b.radius[i], c.bead_wall.kn);
@@ -677,7 +717,7 @@ impl World {
                     note(rs - r, 2.0 * b.radius[i].min(lg.radius[k]), c.ball_bead.kn);
                 }
             }
-            for (_, axis, pos, sign) in c.walls.planes() {
+            for &(_, axis, pos, sign) in c.walls.planes() {
                 let xi = lg.radius[k] - sign * (lg.x[k][axis] - pos);
                 if xi > 0.0 {
                     note(xi, 2.0 * lg.radius[k], c.ball_wall.kn);
@@ -758,48 +798,45 @@ impl World {
     }
 }
 
-/// Predictor for a set of bodies; returns the largest squared displacement
-/// from `x_ref` (infinite when there is no reference yet).
-fn predict(b: &mut Bodies, x_ref: &[V3], dt: f64, beeman: bool, chunk: usize) -> f64 {
-    let n = b.len();
-    let rot = b.rotates();
-    let dt2 = dt * dt;
-    let (v, a, a_prev) = (&b.v, &b.a, &b.a_prev);
-    let (w, al, al_prev) = (&b.w, &b.alpha, &b.alpha_prev);
-    let (x, vp, wp) = (Ptr::new(&mut b.x), Ptr::new(&mut b.vp), Ptr::new(&mut b.wp));
-    let has_ref = x_ref.len() == n;
-    let d = par_ranges(
-        n,
-        chunk,
-        0.0f64,
-        |range| {
-            let mut m = 0.0f64;
-            for i in range {
-                // SAFETY: index i belongs to this task only.
-                let (xi, vpi) = unsafe { (x.at(i), vp.at(i)) };
-                if beeman {
-                    // SPEC §3: r += v dt + (2/3 a − 1/6 a_prev) dt²; v_p = v + (3/2 a − 1/2 a_prev) dt
-                    *xi += v[i] * dt + (a[i] * (2.0 / 3.0) - a_prev[i] * (1.0 / 6.0)) * dt2;
-                    *vpi = v[i] + (a[i] * 1.5 - a_prev[i] * 0.5) * dt;
-                    if rot {
-                        unsafe { *wp.at(i) = w[i] + (al[i] * 1.5 - al_prev[i] * 0.5) * dt };
-                    }
-                } else {
-                    *vpi = v[i] + a[i] * (0.5 * dt);
-                    *xi += *vpi * dt;
-                    if rot {
-                        unsafe { *wp.at(i) = w[i] + al[i] * (0.5 * dt) };
-                    }
-                }
-                if has_ref {
-                    m = m.max((*xi - x_ref[i]).norm_squared());
-                }
-            }
-            m
-        },
-        f64::max,
-    );
-    if has_ref || n == 0 { d } else { f64::INFINITY }
+/// Order beads by cell (z, then y, then x slabs one bead diameter wide) so
+/// that neighbours sit close in memory. Deterministic; the ids go along.
+fn spatial_order(beads: &mut [BodyInit]) {
+    if beads.len() < 2 {
+        return;
+    }
+    let h = beads.iter().map(|b| 2.0 * b.radius).fold(0.0, f64::max);
+    let lo = beads
+        .iter()
+        .fold(V3::repeat(f64::INFINITY), |m, b| m.inf(&b.pos));
+    let key = |b: &BodyInit| {
+        let c = (b.pos - lo) / h;
+        (c.z.floor() as i64, c.y.floor() as i64, c.x.floor() as i64)
+    };
+    beads.sort_by(|a, b| key(a).cmp(&key(b)).then(a.id.cmp(&b.id)));
+}
+
+/// Predictor of one body (SPEC §3). Beeman:
+/// r(t+dt) = r + v dt + (2/3 a − 1/6 a_prev) dt², v_p = v + (3/2 a − 1/2 a_prev) dt.
+/// Velocity Verlet: v_half = v + a dt/2, r(t+dt) = r + v_half dt.
+#[inline(always)]
+fn predict_one(x: &V3, v: &V3, a: &V3, a_prev: &V3, dt: f64, beeman: bool) -> (V3, V3) {
+    if beeman {
+        let xn = x + v * dt + (a * (2.0 / 3.0) - a_prev * (1.0 / 6.0)) * (dt * dt);
+        (xn, v + (a * 1.5 - a_prev * 0.5) * dt)
+    } else {
+        let vh = v + a * (0.5 * dt);
+        (x + vh * dt, vh)
+    }
+}
+
+/// Predictor of an angular velocity (same scheme as the translation).
+#[inline(always)]
+fn predict_spin(w: &V3, al: &V3, al_prev: &V3, dt: f64, beeman: bool) -> V3 {
+    if beeman {
+        w + (al * 1.5 - al_prev * 0.5) * dt
+    } else {
+        w + al * (0.5 * dt)
+    }
 }
 
 /// Corrector (or start-up) for one body and one vector quantity.
@@ -870,7 +907,18 @@ fn wall_forces<T: Tangential, const DAMP: bool, const CLAMP: bool>(
 ) -> (V3, V3) {
     let mut f = V3::zeros();
     let mut t = V3::zeros();
-    for (slot, axis, pos, sign) in walls.planes() {
+    // Most bodies touch no wall: one cheap test before the plane loop.
+    let near = walls
+        .side
+        .is_some_and(|w| x.x < r || x.x > w - r || x.y < r || x.y > w - r)
+        || (walls.floor && x.z < r);
+    if !near {
+        if T::HISTORY {
+            *shear = [V3::zeros(); 5];
+        }
+        return (f, t);
+    }
+    for &(slot, axis, pos, sign) in walls.planes() {
         let xi = r - sign * (x[axis] - pos);
         if xi <= 0.0 {
             if T::HISTORY {
