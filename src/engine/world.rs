@@ -193,12 +193,11 @@ impl World {
     /// Assemble a world from a model and bodies. Balls become large bodies.
     pub fn new(model: Model, bodies: &[BodyInit]) -> Self {
         let rot = model.rotation();
-        let mut beads: Vec<BodyInit> = bodies
+        let beads: Vec<BodyInit> = bodies
             .iter()
             .filter(|b| b.material == Material::Bead)
             .cloned()
             .collect();
-        //spatial_order(&mut beads);
         let large: Vec<BodyInit> = bodies
             .iter()
             .filter(|b| b.material == Material::Ball)
@@ -796,23 +795,6 @@ impl World {
         self.time = time;
         self.counters = counters;
     }
-}
-
-/// Order beads by cell (z, then y, then x slabs one bead diameter wide) so
-/// that neighbours sit close in memory. Deterministic; the ids go along.
-fn spatial_order(beads: &mut [BodyInit]) {
-    if beads.len() < 2 {
-        return;
-    }
-    let h = beads.iter().map(|b| 2.0 * b.radius).fold(0.0, f64::max);
-    let lo = beads
-        .iter()
-        .fold(V3::repeat(f64::INFINITY), |m, b| m.inf(&b.pos));
-    let key = |b: &BodyInit| {
-        let c = (b.pos - lo) / h;
-        (c.z.floor() as i64, c.y.floor() as i64, c.x.floor() as i64)
-    };
-    beads.sort_by(|a, b| key(a).cmp(&key(b)).then(a.id.cmp(&b.id)));
 }
 
 /// Predictor of one body (SPEC §3). Beeman:
