@@ -4,6 +4,8 @@
 //! All buffers are reused; a rebuild allocates only when a list outgrows its
 //! capacity.
 
+use rayon::prelude::*;
+
 use super::V3;
 
 /// A uniform grid over the bounding box of the binned positions.
@@ -131,6 +133,14 @@ pub struct VerletList {
     // scratch for carrying history over a rebuild
     old_start: Vec<u32>,
     old_nbr: Vec<u32>,
+    chunks: Vec<ChunkBuf>,
+}
+
+/// Per-chunk scratch of a parallel list build.
+#[derive(Debug, Default, Clone)]
+struct ChunkBuf {
+    nbr: Vec<u32>,
+    counts: Vec<u32>,
 }
 
 impl VerletList {
@@ -154,38 +164,65 @@ impl VerletList {
         self.grid.build(x, 2.0 * rmax + skin);
         std::mem::swap(&mut self.start, &mut self.old_start);
         std::mem::swap(&mut self.nbr, &mut self.old_nbr);
-        self.start.clear();
-        self.nbr.clear();
-        self.start.push(0);
+        // Each chunk of bodies searches its cells in parallel into its own
+        // reusable buffer; the buffers are then concatenated in order, so the
+        // list is the same whatever the thread count.
+        const CHUNK: usize = 256;
+        let nchunks = n.div_ceil(CHUNK);
+        if self.chunks.len() < nchunks {
+            self.chunks.resize_with(nchunks, Default::default);
+        }
         let grid = &self.grid;
         let dims = grid.dims;
-        for i in 0..n {
-            let xi = x[i];
-            let ri = r[i];
-            let c = grid.coords(&xi);
-            let seg = self.nbr.len();
-            for cz in c[2].saturating_sub(1)..=(c[2] + 1).min(dims[2] - 1) {
-                for cy in c[1].saturating_sub(1)..=(c[1] + 1).min(dims[1] - 1) {
-                    for cx in c[0].saturating_sub(1)..=(c[0] + 1).min(dims[0] - 1) {
-                        let cell = grid.cell_index([cx, cy, cz]);
-                        let (s, e) = (
-                            grid.cell_start[cell] as usize,
-                            grid.cell_start[cell + 1] as usize,
-                        );
-                        for &j in &grid.items[s..e] {
-                            if (j as usize) <= i {
-                                continue;
-                            }
-                            let cut = ri + r[j as usize] + skin;
-                            if (xi - x[j as usize]).norm_squared() < cut * cut {
-                                self.nbr.push(j);
+        let search = |c: usize, buf: &mut ChunkBuf| {
+            buf.nbr.clear();
+            buf.counts.clear();
+            for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                let xi = x[i];
+                let ri = r[i];
+                let cc = grid.coords(&xi);
+                let seg = buf.nbr.len();
+                for cz in cc[2].saturating_sub(1)..=(cc[2] + 1).min(dims[2] - 1) {
+                    for cy in cc[1].saturating_sub(1)..=(cc[1] + 1).min(dims[1] - 1) {
+                        for cx in cc[0].saturating_sub(1)..=(cc[0] + 1).min(dims[0] - 1) {
+                            let cell = grid.cell_index([cx, cy, cz]);
+                            let (s, e) = (
+                                grid.cell_start[cell] as usize,
+                                grid.cell_start[cell + 1] as usize,
+                            );
+                            for &j in &grid.items[s..e] {
+                                if (j as usize) <= i {
+                                    continue;
+                                }
+                                let cut = ri + r[j as usize] + skin;
+                                if (xi - x[j as usize]).norm_squared() < cut * cut {
+                                    buf.nbr.push(j);
+                                }
                             }
                         }
                     }
                 }
+                buf.nbr[seg..].sort_unstable();
+                buf.counts.push((buf.nbr.len() - seg) as u32);
             }
-            self.nbr[seg..].sort_unstable();
-            self.start.push(self.nbr.len() as u32);
+        };
+        if nchunks > 1 {
+            self.chunks[..nchunks]
+                .par_iter_mut()
+                .enumerate()
+                .for_each(|(c, buf)| search(c, buf));
+        } else if nchunks == 1 {
+            search(0, &mut self.chunks[0]);
+        }
+        self.start.clear();
+        self.nbr.clear();
+        self.start.push(0);
+        for buf in &self.chunks[..nchunks] {
+            for &k in &buf.counts {
+                let last = *self.start.last().unwrap_or(&0);
+                self.start.push(last + k);
+            }
+            self.nbr.extend_from_slice(&buf.nbr);
         }
         if let Some(h) = history {
             let mut new_h = vec![V3::zeros(); self.nbr.len()];
