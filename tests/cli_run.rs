@@ -3,8 +3,6 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use polars::prelude::*;
-
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("cb-run-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
