@@ -134,6 +134,7 @@ pub struct VerletList {
     old_start: Vec<u32>,
     old_nbr: Vec<u32>,
     chunks: Vec<ChunkBuf>,
+    hist_scratch: Vec<V3>,
 }
 
 /// Per-chunk scratch of a parallel list build.
@@ -225,7 +226,9 @@ impl VerletList {
             self.nbr.extend_from_slice(&buf.nbr);
         }
         if let Some(h) = history {
-            let mut new_h = vec![V3::zeros(); self.nbr.len()];
+            let mut new_h = std::mem::take(&mut self.hist_scratch);
+            new_h.clear();
+            new_h.resize(self.nbr.len(), V3::zeros());
             if self.old_start.len() == n + 1 {
                 for i in 0..n {
                     let (os, oe) = (self.old_start[i] as usize, self.old_start[i + 1] as usize);
@@ -244,7 +247,7 @@ impl VerletList {
                     }
                 }
             }
-            *h = new_h;
+            self.hist_scratch = std::mem::replace(h, new_h);
         }
         // Reverse index: pair slots where each body is the second one.
         self.rev_start.clear();
