@@ -6,5 +6,6 @@
 pub mod bench;
 pub mod engine;
 pub mod exec;
+pub mod report;
 pub mod scenario;
 pub mod store;

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use cannonball::{bench, exec, scenario, store};
+use cannonball::{bench, exec, report, scenario, store};
 
 #[derive(Parser)]
 #[command(
@@ -34,6 +34,11 @@ enum Cmd {
         /// Threads inside the run (default: all cores).
         #[arg(long, short = 'j')]
         threads: Option<usize>,
+    },
+    /// Rebuild a sweep's report (index.html) from its stored runs.
+    Report {
+        /// Sweep folder, e.g. reports/gamma.
+        dir: PathBuf,
     },
     /// Benchmark the engine on the paper scene.
     Bench {
@@ -64,6 +69,16 @@ fn main() -> ExitCode {
             out,
             threads,
         } => run(scenario, sets, out, threads),
+        Cmd::Report { dir } => match report::build_report(&dir) {
+            Ok(p) => {
+                println!("{}", p.display());
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::from(1)
+            }
+        },
         Cmd::Bench {
             json,
             beads,

@@ -1,0 +1,812 @@
+//! The figures, as SVG files under `<sweep>/fig/`, drawn with plotters
+//! (SVG backend, text sized by plotters' built-in estimate: no fonts needed).
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use plotters::prelude::*;
+
+use super::ReportError;
+use super::data::{Aggregates, Band, Point, SweepData, value_text};
+use crate::scenario::params::Material;
+use crate::store::write_atomic;
+
+/// One figure of the page.
+#[derive(Debug, Clone)]
+pub struct Figure {
+    /// Path relative to the sweep folder, e.g. `fig/ke_p0.svg`.
+    pub file: String,
+    pub section: String,
+    pub caption: String,
+    /// False when the figure only states that its data is missing.
+    pub has_data: bool,
+}
+
+const W: u32 = 640;
+const H: u32 = 420;
+const FONT: &str = "sans-serif";
+
+fn color(i: usize) -> RGBColor {
+    const C: [RGBColor; 10] = [
+        RGBColor(31, 119, 180),
+        RGBColor(255, 127, 14),
+        RGBColor(44, 160, 44),
+        RGBColor(214, 39, 40),
+        RGBColor(148, 103, 189),
+        RGBColor(140, 86, 75),
+        RGBColor(227, 119, 194),
+        RGBColor(127, 127, 127),
+        RGBColor(188, 189, 34),
+        RGBColor(23, 190, 207),
+    ];
+    C[i % C.len()]
+}
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+/// An SVG that states its data is missing instead of an empty frame.
+pub fn no_data_svg(title: &str, why: &str) -> String {
+    format!(
+        "<svg width=\"{W}\" height=\"{H}\" viewBox=\"0 0 {W} {H}\" xmlns=\"http://www.w3.org/2000/svg\">\n\
+         <rect x=\"0\" y=\"0\" width=\"{W}\" height=\"{H}\" fill=\"#FFFFFF\" stroke=\"#999999\"/>\n\
+         <text x=\"{}\" y=\"40\" text-anchor=\"middle\" font-family=\"sans-serif\" font-size=\"18\">{}</text>\n\
+         <text x=\"{}\" y=\"{}\" text-anchor=\"middle\" font-family=\"sans-serif\" font-size=\"16\" fill=\"#AA0000\">No data: {}</text>\n</svg>\n",
+        W / 2,
+        esc(title),
+        W / 2,
+        H / 2,
+        esc(why)
+    )
+}
+
+type DE = Box<dyn std::error::Error>;
+
+fn pad_range(lo: f64, hi: f64, frac: f64) -> (f64, f64) {
+    if !lo.is_finite() || !hi.is_finite() {
+        return (0.0, 1.0);
+    }
+    if hi - lo <= 1e-300_f64.max(hi.abs() * 1e-12) {
+        let d = if hi.abs() > 0.0 { hi.abs() * 0.1 } else { 1.0 };
+        return (lo - d, hi + d);
+    }
+    let d = (hi - lo) * frac;
+    (lo - d, hi + d)
+}
+
+/// Line chart of mean curves with optional ±1 std bands. `log_y` plots
+/// log10 of the values (non-positive values clamped) with labels in 10^k.
+fn band_chart(
+    title: &str,
+    y_desc: &str,
+    curves: &[(String, RGBColor, &Band)],
+    bands: bool,
+    log_y: bool,
+    t_max: f64,
+) -> Result<String, DE> {
+    let tf = |v: f64| -> f64 { if log_y { v.max(1e-30).log10() } else { v } };
+    let mut ylo = f64::INFINITY;
+    let mut yhi = f64::NEG_INFINITY;
+    let mut pos_min = f64::INFINITY;
+    for (_, _, b) in curves {
+        for i in 0..b.t.len() {
+            let s = if bands { b.std[i].unwrap_or(0.0) } else { 0.0 };
+            for v in [b.mean[i] - s, b.mean[i] + s] {
+                if v > 0.0 {
+                    pos_min = pos_min.min(v);
+                }
+                ylo = ylo.min(v);
+                yhi = yhi.max(v);
+            }
+        }
+    }
+    let (ylo, yhi) = if log_y {
+        let hi = yhi.max(1e-30).log10();
+        // Do not let values near zero stretch the log axis over 12 decades.
+        let lo = pos_min.max(1e-30).log10().max(hi - 12.0);
+        (lo.floor(), hi.ceil().max(lo.floor() + 1.0))
+    } else {
+        pad_range(ylo, yhi, 0.05)
+    };
+    let clamp = |v: f64| tf(v).clamp(ylo, yhi);
+    let mut s = String::new();
+    {
+        let root = SVGBackend::with_string(&mut s, (W, H)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let mut ch = ChartBuilder::on(&root)
+            .caption(title, (FONT, 18))
+            .margin(12)
+            .x_label_area_size(42)
+            .y_label_area_size(72)
+            .build_cartesian_2d(0.0..t_max.max(1e-9), ylo..yhi)?;
+        let fmt = |v: &f64| format!("1e{:.0}", v);
+        let mut mesh = ch.configure_mesh();
+        mesh.x_desc("time [s]")
+            .y_desc(y_desc)
+            .light_line_style(WHITE.mix(0.0));
+        if log_y {
+            mesh.y_label_formatter(&fmt)
+                .y_labels((yhi - ylo) as usize + 1);
+        }
+        mesh.draw()?;
+        for (label, c, b) in curves {
+            let c = *c;
+            if bands && b.std.iter().any(Option::is_some) {
+                let mut pts: Vec<(f64, f64)> = (0..b.t.len())
+                    .map(|i| (b.t[i], clamp(b.mean[i] + b.std[i].unwrap_or(0.0))))
+                    .collect();
+                pts.extend(
+                    (0..b.t.len())
+                        .rev()
+                        .map(|i| (b.t[i], clamp(b.mean[i] - b.std[i].unwrap_or(0.0)))),
+                );
+                ch.draw_series(std::iter::once(Polygon::new(pts, c.mix(0.22).filled())))?;
+            }
+            ch.draw_series(LineSeries::new(
+                (0..b.t.len()).map(|i| (b.t[i], clamp(b.mean[i]))),
+                c.stroke_width(2),
+            ))?
+            .label(label.as_str())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+        }
+        ch.configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font((FONT, 13))
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()?;
+        root.present()?;
+    }
+    Ok(s)
+}
+
+/// Points with error bars against the swept parameter (one series per curve).
+/// `xs` are numeric positions; `xlabels` label them when categorical.
+#[allow(clippy::type_complexity)]
+fn errorbar_chart(
+    title: &str,
+    x_desc: &str,
+    y_desc: &str,
+    series: &[(String, RGBColor, Vec<(f64, f64, f64)>)],
+    xlabels: Option<&[(f64, String)]>,
+) -> Result<String, DE> {
+    let all: Vec<&(f64, f64, f64)> = series.iter().flat_map(|s| s.2.iter()).collect();
+    let (xlo, xhi) = pad_range(
+        all.iter().map(|p| p.0).fold(f64::INFINITY, f64::min),
+        all.iter().map(|p| p.0).fold(f64::NEG_INFINITY, f64::max),
+        0.08,
+    );
+    let (ylo, yhi) = pad_range(
+        all.iter().map(|p| p.1 - p.2).fold(f64::INFINITY, f64::min),
+        all.iter()
+            .map(|p| p.1 + p.2)
+            .fold(f64::NEG_INFINITY, f64::max),
+        0.08,
+    );
+    let ylo = if all.iter().all(|p| p.1 - p.2 >= 0.0) {
+        ylo.max(0.0)
+    } else {
+        ylo
+    };
+    let mut s = String::new();
+    {
+        let root = SVGBackend::with_string(&mut s, (W, H)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let mut ch = ChartBuilder::on(&root)
+            .caption(title, (FONT, 18))
+            .margin(12)
+            .x_label_area_size(42)
+            .y_label_area_size(72)
+            .build_cartesian_2d(xlo..xhi, ylo..yhi)?;
+        let labels: Vec<(f64, String)> = xlabels.map(|l| l.to_vec()).unwrap_or_default();
+        let fmt = move |v: &f64| {
+            labels
+                .iter()
+                .find(|(x, _)| (x - v).abs() < 1e-6)
+                .map(|(_, l)| l.clone())
+                .unwrap_or_default()
+        };
+        let mut mesh = ch.configure_mesh();
+        mesh.x_desc(x_desc)
+            .y_desc(y_desc)
+            .light_line_style(WHITE.mix(0.0));
+        if let Some(l) = xlabels {
+            mesh.x_label_formatter(&fmt)
+                .x_labels(l.len().max(2) * 4 + 1);
+        }
+        mesh.draw()?;
+        let cap = (xhi - xlo) * 0.01;
+        for (label, c, pts) in series {
+            let c = *c;
+            ch.draw_series(pts.iter().map(|&(x, m, e)| {
+                PathElement::new(vec![(x, m - e), (x, m + e)], c.stroke_width(2))
+            }))?;
+            ch.draw_series(pts.iter().flat_map(|&(x, m, e)| {
+                [
+                    PathElement::new(vec![(x - cap, m - e), (x + cap, m - e)], c.stroke_width(2)),
+                    PathElement::new(vec![(x - cap, m + e), (x + cap, m + e)], c.stroke_width(2)),
+                ]
+            }))?;
+            ch.draw_series(LineSeries::new(pts.iter().map(|p| (p.0, p.1)), c.mix(0.5)))?;
+            ch.draw_series(
+                pts.iter()
+                    .map(|&(x, m, _)| Circle::new((x, m), 4, c.filled())),
+            )?
+            .label(label.as_str())
+            .legend(move |(x, y)| Circle::new((x + 9, y), 4, c.filled()));
+        }
+        if series.len() > 1 || !series.first().is_some_and(|s| s.0.is_empty()) {
+            ch.configure_series_labels()
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .label_font((FONT, 13))
+                .draw()?;
+        }
+        root.present()?;
+    }
+    Ok(s)
+}
+
+/// Scatter of a per-run value against the run's position in the table.
+fn per_run_chart(
+    title: &str,
+    y_desc: &str,
+    pts: &[(usize, f64, usize)],
+    legend: &BTreeMap<usize, String>,
+) -> Result<String, DE> {
+    let n = pts.len();
+    let ymax = pts.iter().map(|p| p.1).fold(0.0, f64::max);
+    let mut s = String::new();
+    {
+        let root = SVGBackend::with_string(&mut s, (W, H)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let mut ch = ChartBuilder::on(&root)
+            .caption(title, (FONT, 18))
+            .margin(12)
+            .x_label_area_size(42)
+            .y_label_area_size(72)
+            .build_cartesian_2d(-0.5..(n as f64 - 0.5), 0.0..(ymax * 1.15).max(1e-12))?;
+        ch.configure_mesh()
+            .x_desc("run (table order) [-]")
+            .y_desc(y_desc)
+            .light_line_style(WHITE.mix(0.0))
+            .draw()?;
+        for (&g, label) in legend {
+            let c = color(g);
+            ch.draw_series(
+                pts.iter()
+                    .filter(|p| p.2 == g)
+                    .map(|p| Circle::new((p.0 as f64, p.1), 4, c.filled())),
+            )?
+            .label(label.as_str())
+            .legend(move |(x, y)| Circle::new((x + 9, y), 4, c.filled()));
+        }
+        ch.configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font((FONT, 12))
+            .draw()?;
+        root.present()?;
+    }
+    Ok(s)
+}
+
+/// Bed slice through the ball's path (|x − W/2| < half_width) in the y–z
+/// plane, before (left) and after (right) the shot, coloured by displacement.
+fn side_view(title: &str, bed: &Path, fin: &Path, side: Option<f64>) -> Result<Option<String>, DE> {
+    let (Ok(before), Ok(after)) = (
+        crate::store::xyz::read_xyz(bed, |_| 1.0),
+        crate::store::xyz::read_xyz(fin, |_| 1.0),
+    ) else {
+        return Ok(None);
+    };
+    if before.is_empty() || after.is_empty() {
+        return Ok(None);
+    }
+    let side = side.unwrap_or_else(|| {
+        before
+            .iter()
+            .chain(after.iter())
+            .map(|b| b.pos.x + b.radius)
+            .fold(0.0, f64::max)
+    });
+    let xc = side / 2.0;
+    let half = 0.03;
+    let init: BTreeMap<usize, (f64, f64, f64)> = before
+        .iter()
+        .map(|b| (b.id as usize, (b.pos.x, b.pos.y, b.pos.z)))
+        .collect();
+    let disp = |b: &crate::engine::BodyInit| -> f64 {
+        init.get(&(b.id as usize))
+            .map(|p| {
+                ((b.pos.x - p.0).powi(2) + (b.pos.y - p.1).powi(2) + (b.pos.z - p.2).powi(2)).sqrt()
+            })
+            .unwrap_or(0.0)
+    };
+    let dmax = after
+        .iter()
+        .filter(|b| b.material == Material::Bead)
+        .map(disp)
+        .fold(0.0, f64::max)
+        .max(1e-12);
+    let ztop = before
+        .iter()
+        .chain(after.iter())
+        .filter(|b| b.pos.x.is_finite() && b.pos.z.is_finite())
+        .map(|b| b.pos.z + b.radius)
+        .fold(0.0, f64::max)
+        .min(side * 3.0)
+        .max(side * 0.3);
+    let cmap = |f: f64| -> RGBColor {
+        // blue (0) → yellow → red (1)
+        let f = f.clamp(0.0, 1.0);
+        let (r, g, b) = if f < 0.5 {
+            let u = f * 2.0;
+            (40.0 + 215.0 * u, 90.0 + 150.0 * u, 200.0 - 160.0 * u)
+        } else {
+            let u = (f - 0.5) * 2.0;
+            (255.0, 240.0 - 200.0 * u, 40.0)
+        };
+        RGBColor(r as u8, g as u8, b as u8)
+    };
+    let pw = 1100u32;
+    let ph = 560u32;
+    let mut s = String::new();
+    {
+        let root = SVGBackend::with_string(&mut s, (pw, ph)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let root = root.titled(title, (FONT, 18))?;
+        let (main, bar) = root.split_horizontally(pw - 90);
+        let panels = main.split_evenly((1, 2));
+        for (k, area) in panels.iter().enumerate() {
+            let bodies = if k == 0 { &before } else { &after };
+            let mut ch = ChartBuilder::on(area)
+                .caption(
+                    if k == 0 {
+                        "before impact (bed.xyz)"
+                    } else {
+                        "after impact (final.xyz)"
+                    },
+                    (FONT, 15),
+                )
+                .margin(8)
+                .x_label_area_size(40)
+                .y_label_area_size(56)
+                .build_cartesian_2d(0.0..side, 0.0..ztop)?;
+            ch.configure_mesh()
+                .x_desc("y [m]")
+                .y_desc("z [m]")
+                .light_line_style(WHITE.mix(0.0))
+                .draw()?;
+            let (px, _) = ch.plotting_area().dim_in_pixel();
+            let scale = px as f64 / side;
+            ch.draw_series(
+                bodies
+                    .iter()
+                    .filter(|b| b.material == Material::Bead && (b.pos.x - xc).abs() < half)
+                    .map(|b| {
+                        let c = if k == 0 {
+                            cmap(0.0)
+                        } else {
+                            cmap(disp(b) / dmax)
+                        };
+                        Circle::new(
+                            (b.pos.y, b.pos.z),
+                            ((b.radius * scale).round() as i32).max(1),
+                            c.mix(0.85).filled(),
+                        )
+                    }),
+            )?;
+            ch.draw_series(
+                bodies
+                    .iter()
+                    .filter(|b| b.material == Material::Ball && b.pos.z < ztop)
+                    .map(|b| {
+                        Circle::new(
+                            (b.pos.y, b.pos.z),
+                            ((b.radius * scale).round() as i32).max(2),
+                            BLACK.mix(0.7).filled(),
+                        )
+                    }),
+            )?;
+        }
+        // Colour bar.
+        let bar = bar.margin(60, 60, 10, 30);
+        let (_, bh) = bar.dim_in_pixel();
+        for i in 0..bh as i32 {
+            let f = 1.0 - i as f64 / bh as f64;
+            bar.draw(&Rectangle::new([(0, i), (16, i + 1)], cmap(f).filled()))?;
+        }
+        bar.draw(&Text::new(format!("{:.2e}", dmax), (0, -16), (FONT, 11)))?;
+        bar.draw(&Text::new("0", (0, bh as i32 + 4), (FONT, 11)))?;
+        bar.draw(&Text::new("|Δr| [m]", (-4, bh as i32 + 20), (FONT, 11)))?;
+        root.present()?;
+    }
+    Ok(Some(s))
+}
+
+/// x positions of points against the first axis column: numbers when every
+/// value parses, else evenly spaced categories.
+fn x_positions(points: &[&Point]) -> (Vec<f64>, Option<Vec<(f64, String)>>) {
+    let vals: Vec<String> = points
+        .iter()
+        .map(|p| {
+            p.axis_values
+                .first()
+                .map(|a| a.1.clone())
+                .unwrap_or_else(|| p.point.to_string())
+        })
+        .collect();
+    let nums: Vec<Option<f64>> = vals.iter().map(|v| v.parse::<f64>().ok()).collect();
+    if !vals.is_empty() && nums.iter().all(Option::is_some) {
+        (nums.into_iter().map(Option::unwrap).collect(), None)
+    } else {
+        let xs: Vec<f64> = (0..vals.len()).map(|i| i as f64).collect();
+        let labels = xs.iter().copied().zip(vals).collect();
+        (xs, Some(labels))
+    }
+}
+
+/// Panels: the points grouped by the values of the axes after the first.
+pub fn panels(d: &SweepData) -> Vec<(String, Vec<&Point>)> {
+    let keys: Vec<&str> = d.info.axes.iter().skip(1).map(|a| a.key.as_str()).collect();
+    let cols: Vec<usize> = d
+        .axis_columns
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| keys.contains(&c.as_str()))
+        .map(|(i, _)| i)
+        .filter(|&i| i > 0)
+        .collect();
+    let mut groups: Vec<(String, Vec<&Point>)> = Vec::new();
+    for p in &d.points {
+        let label = cols
+            .iter()
+            .filter_map(|&i| p.axis_values.get(i))
+            .map(|(k, v)| format!("{k} = {v}"))
+            .collect::<Vec<_>>()
+            .join(", ");
+        match groups.iter_mut().find(|g| g.0 == label) {
+            Some(g) => g.1.push(p),
+            None => groups.push((label, vec![p])),
+        }
+    }
+    groups
+}
+
+fn legend_of(p: &Point, panel: &str) -> String {
+    let l: Vec<String> = p
+        .axis_values
+        .iter()
+        .filter(|(k, v)| !panel.contains(&format!("{k} = {v}")))
+        .map(|(k, v)| format!("{k} = {v}"))
+        .collect();
+    if l.is_empty() {
+        p.label()
+    } else {
+        l.join(", ")
+    }
+}
+
+/// Render every figure into `<dir>/fig/` and return them in page order.
+pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportError> {
+    let fig_dir = d.dir.join("fig");
+    std::fs::create_dir_all(&fig_dir).map_err(ReportError::io(&fig_dir))?;
+    let mut figs = Vec::new();
+    let mut emit = |name: &str,
+                    section: &str,
+                    caption: String,
+                    svg: Result<Option<String>, DE>,
+                    title: &str|
+     -> Result<(), ReportError> {
+        let (text, has) = match svg {
+            Ok(Some(s)) => (s, true),
+            Ok(None) => (no_data_svg(title, "no stored run has this data"), false),
+            Err(e) => (no_data_svg(title, &format!("plot failed: {e}")), false),
+        };
+        let file = format!("fig/{name}.svg");
+        write_atomic(&d.dir.join(&file), text.as_bytes())?;
+        figs.push(Figure {
+            file,
+            section: section.to_string(),
+            caption,
+            has_data: has,
+        });
+        Ok(())
+    };
+    let t_max = a.t_max.max(SAMPLE);
+    let reps = |p: usize| -> usize {
+        a.bands
+            .get(&(p, "kinetic_energy".to_string()))
+            .and_then(|b| b.count.iter().max().copied())
+            .unwrap_or(0) as usize
+    };
+    let stat = |n: usize| format!("mean ± 1 sample std (ddof = 1) over N = {n} repetitions");
+    let x_key = d
+        .axis_columns
+        .first()
+        .cloned()
+        .unwrap_or_else(|| "point".to_string());
+
+    // Per point: kinetic energy and ball speed with bands.
+    for p in &d.points {
+        let label = p.label();
+        let n = reps(p.point);
+        for (obs, short, ylab, log, mirror) in [
+            (
+                "kinetic_energy",
+                "ke",
+                "kinetic energy [J]",
+                true,
+                "Figs 4–6, 10, 13",
+            ),
+            (
+                "ball_speed",
+                "speed",
+                "ball speed [m/s]",
+                false,
+                "Figs 4–6, 14",
+            ),
+        ] {
+            let title = format!(
+                "{} vs time — {label}",
+                if log { "Kinetic energy" } else { "Ball speed" }
+            );
+            let band = a
+                .bands
+                .get(&(p.point, obs.to_string()))
+                .filter(|b| !b.t.is_empty());
+            let svg = band
+                .map(|b| {
+                    band_chart(
+                        &title,
+                        ylab,
+                        &[(label.clone(), color(0), b)],
+                        true,
+                        log,
+                        t_max,
+                    )
+                    .map(Some)
+                })
+                .unwrap_or(Ok(None));
+            emit(
+                &format!("{short}_p{}", p.point),
+                "Per swept value",
+                format!(
+                    "{} vs time during the shot for {label}: {}; band = ±1 std{}. Mirrors the study's {mirror}.",
+                    if log {
+                        "Total kinetic energy (log y)"
+                    } else {
+                        "Ball speed |v|"
+                    },
+                    stat(n),
+                    if n < 2 {
+                        " (not shown: fewer than 2 repetitions)"
+                    } else {
+                        ""
+                    }
+                ),
+                svg,
+                &title,
+            )?;
+        }
+    }
+
+    // Overlays and summaries, one panel per value of the later axes.
+    for (g, (panel, pts)) in panels(d).into_iter().enumerate() {
+        let suffix = if panel.is_empty() {
+            String::new()
+        } else {
+            format!(" — {panel}")
+        };
+        for (obs, short, ylab, log, mirror, what) in [
+            (
+                "kinetic_energy",
+                "ke",
+                "kinetic energy [J]",
+                true,
+                "Figs 11, 15, 19",
+                "Mean kinetic energy",
+            ),
+            (
+                "ball_speed",
+                "speed",
+                "ball speed [m/s]",
+                false,
+                "Figs 11, 16",
+                "Mean ball speed",
+            ),
+            (
+                "ball_depth",
+                "depth",
+                "ball depth [m]",
+                false,
+                "none (extension)",
+                "Mean ball depth (penetration below the bed surface)",
+            ),
+        ] {
+            let curves: Vec<(String, RGBColor, &Band)> = pts
+                .iter()
+                .enumerate()
+                .filter_map(|(i, p)| {
+                    a.bands
+                        .get(&(p.point, obs.to_string()))
+                        .filter(|b| !b.t.is_empty())
+                        .map(|b| (legend_of(p, &panel), color(i), b))
+                })
+                .collect();
+            let title = format!("{what} vs time{suffix}");
+            let bands = obs == "ball_depth";
+            let svg = if curves.is_empty() {
+                Ok(None)
+            } else {
+                band_chart(&title, ylab, &curves, bands, log, t_max).map(Some)
+            };
+            emit(
+                &format!("{short}_overlay_g{g}"),
+                "Overlays",
+                format!(
+                    "{what} vs time, one curve per value of {x_key}{suffix}{}; each curve is the mean over the repetitions of its point{}. Mirrors the study's {mirror}.",
+                    if log { " (log y)" } else { "" },
+                    if bands {
+                        " with a ±1 sample std (ddof = 1) band"
+                    } else {
+                        ""
+                    }
+                ),
+                svg,
+                &title,
+            )?;
+        }
+        let (xs, xl) = x_positions(&pts);
+        for (metric, short, ylab, what, mirror) in [
+            (
+                "mean_kinetic_energy",
+                "sum_ke",
+                "time-mean kinetic energy [J]",
+                "Mean kinetic energy over the shot",
+                "Figs 7, 12, 20",
+            ),
+            (
+                "mean_ball_speed",
+                "sum_speed",
+                "time-mean ball speed [m/s]",
+                "Mean ball speed over the shot",
+                "Figs 8, 12, 20",
+            ),
+            (
+                "time_to_stabilisation",
+                "sum_tstab",
+                "time to stabilisation [s]",
+                "Time to stabilisation (stop rule fired)",
+                "Figs 9, 12, 20",
+            ),
+            (
+                "max_depth",
+                "sum_depth",
+                "max penetration depth [m]",
+                "Maximum penetration depth",
+                "none (extension)",
+            ),
+            (
+                "energy_dissipated",
+                "sum_dissipated",
+                "energy dissipated [J]",
+                "Energy dissipated in the shot",
+                "none (extension)",
+            ),
+        ] {
+            let pts_e: Vec<(f64, f64, f64)> = pts
+                .iter()
+                .zip(&xs)
+                .filter_map(|(p, &x)| {
+                    let (m, s, _) = a.point_metrics.get(&(p.point, metric.to_string()))?;
+                    Some((x, (*m)?, s.unwrap_or(0.0)))
+                })
+                .collect();
+            let title = format!("{what}{suffix}");
+            let svg = if pts_e.is_empty() {
+                Ok(None)
+            } else {
+                errorbar_chart(
+                    &title,
+                    &x_key,
+                    ylab,
+                    &[(String::new(), color(0), pts_e)],
+                    xl.as_deref(),
+                )
+                .map(Some)
+            };
+            emit(
+                &format!("{short}_g{g}"),
+                "Summaries against the swept parameter",
+                format!(
+                    "{what} against {x_key}{suffix}: per run, then mean ± 1 sample std (ddof = 1) over the repetitions of each point (error bars). Mirrors the study's {mirror}."
+                ),
+                svg,
+                &title,
+            )?;
+        }
+    }
+
+    // Maximum overlap ratio per run.
+    let mut pts = Vec::new();
+    let mut legend = BTreeMap::new();
+    let mut order: Vec<usize> = (0..d.runs.len()).collect();
+    order.sort_by_key(|&i| (d.runs[i].point, d.runs[i].repetition));
+    for (k, &ri) in order.iter().enumerate() {
+        let r = &d.runs[ri];
+        if let Some(v) = d.series.get(&ri).and_then(|s| s.max_overlap_all) {
+            let pi = d
+                .points
+                .iter()
+                .position(|p| p.point == r.point)
+                .unwrap_or(0);
+            pts.push((k, v, pi));
+            legend.entry(pi).or_insert_with(|| d.points[pi].label());
+        }
+    }
+    let title = "Maximum overlap ratio per run";
+    let svg = if pts.is_empty() {
+        Ok(None)
+    } else {
+        per_run_chart(title, "max overlap ratio [-]", &pts, &legend).map(Some)
+    };
+    emit(
+        "overlap_runs",
+        "Contacts",
+        "Maximum overlap ratio (overlap over bead size, as stored in series.parquet) of each run over both phases, runs in table order, coloured by point. Small values (well below 0.1) mean the contacts stayed physical. Not in the study (extension).".to_string(),
+        svg,
+        title,
+    )?;
+
+    // Side views.
+    let side = d
+        .info
+        .base
+        .get("container")
+        .and_then(|c| c.get("side"))
+        .and_then(serde_json::Value::as_f64);
+    for p in &d.points {
+        let first = d
+            .runs
+            .iter()
+            .filter(|r| {
+                r.point == p.point
+                    && r.folder.join("final.xyz").exists()
+                    && r.folder.join("bed.xyz").exists()
+            })
+            .min_by_key(|r| (r.status != "done", r.repetition));
+        let title = format!("Side view of the bed — {}", p.label());
+        let svg = match first {
+            Some(r) => side_view(
+                &title,
+                &r.folder.join("bed.xyz"),
+                &r.folder.join("final.xyz"),
+                side,
+            ),
+            None => Ok(None),
+        };
+        emit(
+            &format!("side_p{}", p.point),
+            "Side views",
+            format!(
+                "Slice |x − W/2| < 0.03 m through the ball's path, y–z plane, {} (repetition {}): beads as circles, after-impact beads coloured by displacement |r_final − r_bed| (colour bar), ball in grey-black. Not in the study (extension).",
+                p.label(),
+                first
+                    .map(|r| r.repetition.to_string())
+                    .unwrap_or_else(|| "–".into())
+            ),
+            svg,
+            &title,
+        )?;
+    }
+    let _ = value_text;
+    Ok(figs)
+}
+
+const SAMPLE: f64 = super::data::SAMPLE_DT;

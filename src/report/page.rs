@@ -1,0 +1,373 @@
+//! The HTML page: self-contained, relative links only, no scripts, no network.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+
+use serde_json::Value;
+
+use super::data::{Aggregates, SweepData, value_text};
+use super::figures::Figure;
+use crate::scenario::Params;
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+/// Flatten a JSON object into dotted keys.
+pub fn flatten(v: &Value, prefix: &str, out: &mut BTreeMap<String, Value>) {
+    match v {
+        Value::Object(m) => {
+            for (k, x) in m {
+                let key = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                flatten(x, &key, out);
+            }
+        }
+        other => {
+            out.insert(prefix.to_string(), other.clone());
+        }
+    }
+}
+
+/// UTC date and time of a Unix time.
+pub fn utc(unix: u64) -> String {
+    let days = (unix / 86400) as i64;
+    let s = unix % 86400;
+    // Howard Hinnant's civil_from_days.
+    let z = days + 719468;
+    let era = z.div_euclid(146097);
+    let doe = z - era * 146097;
+    let yoe = (doe - doe / 1460 + doe / 36524 - doe / 146096) / 365;
+    let y = yoe + era * 400;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = if m <= 2 { y + 1 } else { y };
+    format!(
+        "{y:04}-{m:02}-{d:02} {:02}:{:02}:{:02} UTC",
+        s / 3600,
+        (s / 60) % 60,
+        s % 60
+    )
+}
+
+fn git_commit(d: &SweepData) -> Option<String> {
+    if let Some(c) = &d.info.git_commit {
+        return Some(c.clone());
+    }
+    let out = std::process::Command::new("git")
+        .args(["rev-parse", "--short", "HEAD"])
+        .current_dir(&d.dir)
+        .output()
+        .ok()?;
+    out.status
+        .success()
+        .then(|| String::from_utf8_lossy(&out.stdout).trim().to_string())
+        .filter(|s| !s.is_empty())
+}
+
+fn fmt_opt(v: Option<f64>, digits: usize) -> String {
+    v.map(|x| format!("{x:.digits$}"))
+        .unwrap_or_else(|| "–".into())
+}
+
+const CSS: &str = "body{font-family:sans-serif;max-width:1320px;margin:1em auto;padding:0 1em;color:#222}\
+table{border-collapse:collapse;margin:0.5em 0 1.5em 0;font-size:13px}\
+td,th{border:1px solid #ccc;padding:2px 6px;text-align:left}th{background:#eee}\
+tr.bad td{background:#fde2e2}tr.nondef td{background:#fff7d6}\
+figure{display:inline-block;width:620px;margin:6px;vertical-align:top}\
+figure.wide{width:1100px}figure img{width:100%;border:1px solid #ddd}\
+figcaption{font-size:12px;color:#444}.warn{color:#a00}code{background:#f3f3f3}";
+
+/// Render the page.
+pub fn render(d: &SweepData, a: &Aggregates, figs: &[Figure]) -> String {
+    let mut h = String::new();
+    let i = &d.info;
+    let _ = write!(
+        h,
+        "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>{} — cannonball report</title>\n<style>{CSS}</style>\n</head>\n<body>\n",
+        esc(&i.name)
+    );
+    let _ = writeln!(h, "<h1>{}</h1>", esc(&i.name));
+    if !i.description.is_empty() {
+        let _ = writeln!(h, "<p>{}</p>", esc(&i.description));
+    }
+    let n_done = d.runs.iter().filter(|r| r.status == "done").count();
+    let _ = writeln!(
+        h,
+        "<p>{} runs in the plan, {} done, {} points, {} repetitions per point. Data: <a href=\"summary.csv\">summary.csv</a>, <a href=\"summary.parquet\">summary.parquet</a> (per point), <a href=\"runs.csv\">runs.csv</a> (per run), <a href=\"series.parquet\">series.parquet</a> (per point and time), <a href=\"series_runs.parquet\">series_runs.parquet</a> (every shot sample of every run).</p>",
+        d.runs.len(),
+        n_done,
+        d.points.len(),
+        if i.repetitions > 0 {
+            i.repetitions.to_string()
+        } else {
+            "?".into()
+        }
+    );
+    for w in &d.warnings {
+        let _ = writeln!(h, "<p class=\"warn\">warning: {}</p>", esc(w));
+    }
+
+    // Failures first.
+    let mut order: Vec<usize> = (0..d.runs.len()).collect();
+    order.sort_by_key(|&k| {
+        (
+            d.runs[k].status == "done",
+            d.runs[k].point,
+            d.runs[k].repetition,
+        )
+    });
+    let bad: Vec<usize> = order
+        .iter()
+        .copied()
+        .filter(|&k| d.runs[k].status != "done")
+        .collect();
+    if !bad.is_empty() {
+        let _ = writeln!(
+            h,
+            "<h2 id=\"failures\">Failed, unstable and incomplete runs ({})</h2>\n<table><tr><th>run</th><th>point</th><th>repetition</th><th>status</th><th>stop reason</th><th>detail</th></tr>",
+            bad.len()
+        );
+        for &k in &bad {
+            let r = &d.runs[k];
+            let _ = writeln!(
+                h,
+                "<tr class=\"bad\"><td><a href=\"runs/{0}/\">{0}</a></td><td>{1}</td><td>{2}</td><td>{3}</td><td>{4}</td><td>{5}</td></tr>",
+                esc(&r.run_id),
+                r.point,
+                r.repetition,
+                esc(&r.status),
+                esc(&r.stop_reason),
+                esc(&r.detail)
+            );
+        }
+        let _ = writeln!(
+            h,
+            "</table>\n<p>These runs are left out of the statistics below.</p>"
+        );
+    }
+
+    // Provenance.
+    let _ = writeln!(h, "<h2>Provenance</h2>\n<table>");
+    let mut prov = vec![
+        (
+            "crate version",
+            if i.crate_version.is_empty() {
+                "unknown".to_string()
+            } else {
+                i.crate_version.clone()
+            },
+        ),
+        (
+            "git commit",
+            git_commit(d).unwrap_or_else(|| "unknown".into()),
+        ),
+        (
+            "sweep started",
+            i.started_unix.map(utc).unwrap_or_else(|| "unknown".into()),
+        ),
+        (
+            "total wall time",
+            i.wall_time_s
+                .map(|w| format!("{w:.1} s"))
+                .unwrap_or_else(|| {
+                    let s: f64 = d.runs.iter().filter_map(|r| r.wall_time_s).sum();
+                    format!("unknown (sum over runs: {s:.1} s)")
+                }),
+        ),
+        (
+            "threads",
+            i.threads
+                .map(|t| t.to_string())
+                .unwrap_or_else(|| "unknown".into()),
+        ),
+    ];
+    prov.push((
+        "report built",
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|t| utc(t.as_secs()))
+            .unwrap_or_default(),
+    ));
+    for (k, v) in prov {
+        let _ = writeln!(h, "<tr><th>{k}</th><td>{}</td></tr>", esc(&v));
+    }
+    let _ = writeln!(h, "</table>");
+
+    // Axes.
+    let _ = writeln!(h, "<h2>Sweep axes</h2>");
+    if i.axes.is_empty() && d.axis_columns.is_empty() {
+        let _ = writeln!(h, "<p>No axes: a single point.</p>");
+    } else {
+        let _ = writeln!(h, "<table><tr><th>parameter</th><th>values</th></tr>");
+        if i.axes.is_empty() {
+            for c in &d.axis_columns {
+                let vals: Vec<String> = d
+                    .points
+                    .iter()
+                    .filter_map(|p| {
+                        p.axis_values
+                            .iter()
+                            .find(|a| &a.0 == c)
+                            .map(|a| a.1.clone())
+                    })
+                    .collect();
+                let _ = writeln!(
+                    h,
+                    "<tr><td><code>{}</code></td><td>{}</td></tr>",
+                    esc(c),
+                    esc(&vals.join(", "))
+                );
+            }
+        }
+        for ax in &i.axes {
+            let vals: Vec<String> = ax.values.iter().map(value_text).collect();
+            let _ = writeln!(
+                h,
+                "<tr><td><code>{}</code></td><td>{}</td></tr>",
+                esc(&ax.key),
+                esc(&vals.join(", "))
+            );
+        }
+        let _ = writeln!(h, "</table>");
+    }
+
+    // Base parameters.
+    let _ = writeln!(h, "<h2>Base parameters</h2>");
+    let mut base = BTreeMap::new();
+    flatten(&i.base, "", &mut base);
+    if base.is_empty() || i.base.is_null() {
+        let _ = writeln!(
+            h,
+            "<p>Not recorded (sweep.json has no <code>base</code>).</p>"
+        );
+    } else {
+        let mut def = BTreeMap::new();
+        if let Ok(v) = serde_json::to_value(Params::default()) {
+            flatten(&v, "", &mut def);
+        }
+        let _ = writeln!(
+            h,
+            "<p>Rows marked ★ (highlighted) differ from the built-in defaults; the source column says where the value came from.</p>\n<table><tr><th></th><th>parameter</th><th>value</th><th>source</th></tr>"
+        );
+        for (k, v) in &base {
+            let nondef = i.provenance.contains_key(k) || def.get(k).is_some_and(|dv| dv != v);
+            let src = i.provenance.get(k).cloned().unwrap_or_else(|| {
+                if nondef {
+                    "non-default".into()
+                } else {
+                    "default".into()
+                }
+            });
+            let _ = writeln!(
+                h,
+                "<tr{}><td>{}</td><td><code>{}</code></td><td>{}</td><td>{}</td></tr>",
+                if nondef { " class=\"nondef\"" } else { "" },
+                if nondef { "★" } else { "" },
+                esc(k),
+                esc(&value_text(v)),
+                esc(&src)
+            );
+        }
+        let _ = writeln!(h, "</table>");
+    }
+
+    // Figures.
+    let mut section = "";
+    for f in figs {
+        if f.section != section {
+            section = &f.section;
+            let _ = writeln!(h, "<h2>{}</h2>", esc(section));
+        }
+        let wide = f.file.contains("/side_");
+        let _ = writeln!(
+            h,
+            "<figure{}><img src=\"{}\" alt=\"{}\"><figcaption>{}{}</figcaption></figure>",
+            if wide { " class=\"wide\"" } else { "" },
+            esc(&f.file),
+            esc(&f.caption),
+            esc(&f.caption),
+            if f.has_data { "" } else { " (data missing)" }
+        );
+    }
+
+    // Per point summary.
+    let _ = writeln!(
+        h,
+        "<h2>Summary per point</h2>\n<p>mean ± 1 sample std (ddof = 1) over the done repetitions of each point (n).</p>\n<table><tr><th>point</th><th>values</th><th>n</th><th>time to stabilisation [s]</th><th>max depth [m]</th><th>final KE [J]</th><th>energy dissipated [J]</th><th>max overlap ratio [-]</th></tr>"
+    );
+    for p in &d.points {
+        let cell = |m: &str| -> String {
+            match a.point_metrics.get(&(p.point, m.to_string())) {
+                Some((Some(mu), s, _)) => match s {
+                    Some(s) => format!("{mu:.4e} ± {s:.2e}"),
+                    None => format!("{mu:.4e}"),
+                },
+                _ => "–".into(),
+            }
+        };
+        let n = a
+            .point_metrics
+            .get(&(p.point, "final_kinetic_energy".to_string()))
+            .map(|x| x.2)
+            .unwrap_or(0);
+        let _ = writeln!(
+            h,
+            "<tr><td>{}</td><td>{}</td><td>{n}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            p.point,
+            esc(&p.label()),
+            cell("time_to_stabilisation"),
+            cell("max_depth"),
+            cell("final_kinetic_energy"),
+            cell("energy_dissipated"),
+            cell("max_overlap_ratio")
+        );
+    }
+    let _ = writeln!(h, "</table>");
+
+    // Run table.
+    let _ = writeln!(
+        h,
+        "<h2>Runs</h2>\n<table><tr><th>run</th><th>point</th><th>repetition</th><th>seed</th><th>values</th><th>status</th><th>stop reason</th><th>shot stop time [s]</th><th>wall time [s]</th></tr>"
+    );
+    for &k in &order {
+        let r = &d.runs[k];
+        let vals: Vec<String> = r
+            .axis_values
+            .iter()
+            .map(|(k, v)| format!("{k} = {v}"))
+            .collect();
+        let _ = writeln!(
+            h,
+            "<tr{}><td><a href=\"runs/{1}/\">{1}</a></td><td>{2}</td><td>{3}</td><td>{4}</td><td>{5}</td><td>{6}</td><td>{7}</td><td>{8}</td><td>{9}</td></tr>",
+            if r.status != "done" {
+                " class=\"bad\""
+            } else {
+                ""
+            },
+            esc(&r.run_id),
+            r.point,
+            r.repetition,
+            esc(&r.seed),
+            esc(&vals.join(", ")),
+            esc(&r.status),
+            esc(r.shot_reason.as_deref().unwrap_or(&r.stop_reason)),
+            fmt_opt(r.shot_time, 4),
+            fmt_opt(r.wall_time_s, 1)
+        );
+    }
+    let _ = writeln!(
+        h,
+        "</table>\n<p>Built by <code>cannonball report</code>; rebuild with <code>cannonball report {}</code>.</p>\n</body>\n</html>",
+        esc(&d.dir.display().to_string())
+    );
+    h
+}
