@@ -6,5 +6,6 @@
 pub mod bench;
 pub mod engine;
 pub mod exec;
+pub mod plan;
 pub mod scenario;
 pub mod store;

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use cannonball::{bench, exec, scenario, store};
+use cannonball::{bench, exec, plan, scenario, store};
 
 #[derive(Parser)]
 #[command(
@@ -34,6 +34,38 @@ enum Cmd {
         /// Threads inside the run (default: all cores).
         #[arg(long, short = 'j')]
         threads: Option<usize>,
+    },
+    /// Run every (point, repetition) of a scenario's sweep; resumable.
+    Sweep {
+        /// Scenario file (TOML) with [sweep] axes and repetitions.
+        scenario: PathBuf,
+        /// Override a base parameter: --set bead.mu=0.4 (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// Print the run table and the total; run nothing.
+        #[arg(long)]
+        dry_run: bool,
+        /// Runs in parallel (default: all cores).
+        #[arg(long, short = 'j')]
+        jobs: Option<usize>,
+        /// Rerun every run (stored runs are moved aside, never deleted).
+        #[arg(long)]
+        force: bool,
+        /// Rerun the runs stored as failed.
+        #[arg(long)]
+        retry_failed: bool,
+        /// Stop starting new runs after the first one that is not done.
+        #[arg(long)]
+        fail_fast: bool,
+        /// Root of the reports (the sweep goes to ROOT/<name>/).
+        #[arg(long, default_value = "reports")]
+        root: PathBuf,
+    },
+    /// Recompute a stored run from its config and seed; report whether the
+    /// new series is bit-identical to the stored one.
+    Rerun {
+        /// A run folder, e.g. reports/gamma/runs/0123abcd4567.
+        run_dir: PathBuf,
     },
     /// Benchmark the engine on the paper scene.
     Bench {
@@ -64,6 +96,52 @@ fn main() -> ExitCode {
             out,
             threads,
         } => run(scenario, sets, out, threads),
+        Cmd::Sweep {
+            scenario,
+            sets,
+            dry_run,
+            jobs,
+            force,
+            retry_failed,
+            fail_fast,
+            root,
+        } => sweep(
+            scenario,
+            sets,
+            dry_run,
+            exec::SweepOpts {
+                threads: jobs.unwrap_or(0),
+                force,
+                retry_failed,
+                fail_fast,
+                tty: std::io::IsTerminal::is_terminal(&std::io::stderr()),
+            },
+            root,
+        ),
+        Cmd::Rerun { run_dir } => match exec::rerun(&run_dir) {
+            Ok(r) => {
+                println!(
+                    "{}: rerun of {} -> status {} (stored {}); series bit-identical: {}",
+                    run_dir.display(),
+                    r.run_id,
+                    r.status.name(),
+                    r.stored_status.map_or("none", |s| s.name()),
+                    if r.identical { "yes" } else { "NO" }
+                );
+                for d in &r.differences {
+                    println!("  differs: {d}");
+                }
+                if r.identical {
+                    ExitCode::SUCCESS
+                } else {
+                    ExitCode::from(1)
+                }
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::from(2)
+            }
+        },
         Cmd::Bench {
             json,
             beads,
@@ -178,6 +256,95 @@ fn run(path: PathBuf, sets: Vec<String>, out: Option<PathBuf>, threads: Option<u
             if m.status == store::Status::Done {
                 ExitCode::SUCCESS
             } else {
+                ExitCode::from(1)
+            }
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn sweep(
+    path: PathBuf,
+    sets: Vec<String>,
+    dry_run: bool,
+    opts: exec::SweepOpts,
+    root: PathBuf,
+) -> ExitCode {
+    let plan = match scenario::load(&path, &sets).and_then(|sc| plan::expand(&sc)) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    if dry_run {
+        let cols = plan.columns();
+        print!(
+            "{:<12}  {:>5}  {:>3}  {:>20}",
+            "run_id", "point", "rep", "seed"
+        );
+        for c in &cols {
+            print!("  {c:>12}");
+        }
+        println!();
+        for r in &plan.runs {
+            print!(
+                "{:<12}  {:>5}  {:>3}  {:>20}",
+                r.run_id, r.point, r.repetition, r.seed
+            );
+            for (_, v) in &r.values {
+                print!("  {:>12}", plan::value_text(v));
+            }
+            println!();
+        }
+        println!(
+            "total: {} runs ({} points x {} repetitions), {} settled beds; output {}",
+            plan.runs.len(),
+            plan.points,
+            plan.repetitions,
+            plan.beds(),
+            root.join(&plan.name).display()
+        );
+        return ExitCode::SUCCESS;
+    }
+    match exec::sweep(&plan, &root, &opts) {
+        Ok(s) => {
+            let st: Vec<String> = s
+                .by_status
+                .iter()
+                .map(|(k, v)| format!("{k} {v}"))
+                .collect();
+            println!(
+                "sweep {}: {} runs ({} ran, {} already stored{}): {}; beds settled {} / reused {}; {:.1} s wall ({:.1} s in runs)",
+                plan.name,
+                s.total,
+                s.ran,
+                s.skipped,
+                if s.not_started > 0 {
+                    format!(", {} not started (--fail-fast)", s.not_started)
+                } else {
+                    String::new()
+                },
+                st.join(", "),
+                s.beds_computed,
+                s.beds_cached,
+                s.wall_time_s,
+                s.run_wall_time_s
+            );
+            for (id, status, detail) in &s.problems {
+                println!("  {id}: {status} ({detail})");
+            }
+            if s.ok() {
+                ExitCode::SUCCESS
+            } else {
+                println!(
+                    "{} run(s) did not finish as done; see {}",
+                    s.problems.len() + s.not_started,
+                    root.join(&plan.name).join("sweep.log").display()
+                );
                 ExitCode::from(1)
             }
         }

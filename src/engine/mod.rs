@@ -14,8 +14,8 @@ pub mod world;
 pub use bodies::{Bodies, BodyInit};
 pub use observe::{Obs, Phase, Sample};
 pub use run::{
-    EngineError, PhaseOutcome, RunOutcome, Sink, StopReason, prepare_bed, settle_phase, shot_phase,
-    simulate,
+    EngineError, PhaseOutcome, RunOutcome, Sink, StopReason, prepare_bed, settle_phase, shoot,
+    shot_phase, simulate,
 };
 pub use world::World;
 

@@ -358,6 +358,36 @@ pub fn shot_phase(p: &Params, bed: &PreparedBed, sink: &mut dyn Sink) -> (PhaseO
     (out, w)
 }
 
+/// The shot of an already prepared bed (skipped when the settle phase
+/// itself ended unstable or escaped). Returns the outcome and the final world.
+pub fn shoot(p: &Params, prepared: &PreparedBed, sink: &mut dyn Sink) -> (RunOutcome, World) {
+    let settle_failed = prepared
+        .outcome
+        .as_ref()
+        .is_some_and(|o| matches!(o.reason, StopReason::Unstable | StopReason::Escaped));
+    if settle_failed {
+        let w = World::new(Model::from_params(p), &prepared.bodies);
+        return (
+            RunOutcome {
+                settle: prepared.outcome.clone(),
+                shot: None,
+                particle_steps: prepared.particle_steps,
+            },
+            w,
+        );
+    }
+    let (shot, w) = shot_phase(p, prepared, sink);
+    let ps = prepared.particle_steps + shot.steps * w.len() as u64;
+    (
+        RunOutcome {
+            settle: prepared.outcome.clone(),
+            shot: Some(shot),
+            particle_steps: ps,
+        },
+        w,
+    )
+}
+
 /// A whole run: bed, settle, shot. Returns the outcome, the prepared bed and
 /// the final world.
 pub fn simulate(
@@ -366,32 +396,6 @@ pub fn simulate(
     sink: &mut dyn Sink,
 ) -> Result<(RunOutcome, PreparedBed, World), EngineError> {
     let prepared = prepare_bed(p, bed, sink)?;
-    let settle_failed = prepared
-        .outcome
-        .as_ref()
-        .is_some_and(|o| matches!(o.reason, StopReason::Unstable | StopReason::Escaped));
-    if settle_failed {
-        let w = World::new(Model::from_params(p), &prepared.bodies);
-        let ps = prepared.particle_steps;
-        return Ok((
-            RunOutcome {
-                settle: prepared.outcome.clone(),
-                shot: None,
-                particle_steps: ps,
-            },
-            prepared,
-            w,
-        ));
-    }
-    let (shot, w) = shot_phase(p, &prepared, sink);
-    let ps = prepared.particle_steps + shot.steps * w.len() as u64;
-    Ok((
-        RunOutcome {
-            settle: prepared.outcome.clone(),
-            shot: Some(shot),
-            particle_steps: ps,
-        },
-        prepared,
-        w,
-    ))
+    let (outcome, w) = shoot(p, &prepared, sink);
+    Ok((outcome, prepared, w))
 }

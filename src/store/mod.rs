@@ -97,6 +97,11 @@ pub struct Meta {
     pub model: String,
     pub crate_version: String,
     pub created_unix: u64,
+    /// Key of the settled bed (sweeps), and whether it came from the cache.
+    #[serde(default)]
+    pub bed_key: Option<String>,
+    #[serde(default)]
+    pub bed_cached: bool,
 }
 
 /// Canonical JSON text: object keys sorted, floats in shortest round-trip form.

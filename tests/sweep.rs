@@ -1,0 +1,515 @@
+#![allow(clippy::field_reassign_with_default)]
+//! Scenarios, plans, the sweep executor, the bed cache, resume and rerun.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use cannonball::exec::{self, SweepOpts};
+use cannonball::plan::{self, expand, repetition_seed};
+use cannonball::scenario::{ScenarioError, load_str};
+use cannonball::store;
+
+fn tmp(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!(
+        "cannonball-sweep-{tag}-{}-{}",
+        std::process::id(),
+        store::now_unix()
+    ));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A tiny scene: 60 beads in a 0.12 m box, short phases.
+const TINY: &str = r#"
+description = "tiny"
+seed = 11
+[box]
+side = 0.12
+[bed]
+count = 60
+[ball]
+diameter = 0.05
+mass = 0.5
+gap = 0.02
+[settle]
+min_time = 0.02
+max_time = 0.05
+[stop]
+min_time = 0.02
+max_time = 0.04
+"#;
+
+fn tiny(name: &str, extra: &str) -> String {
+    format!("name = \"{name}\"\n{extra}\n{TINY}")
+}
+
+fn sc(text: &str) -> Result<cannonball::scenario::Scenario, ScenarioError> {
+    load_str(text, Path::new("s.toml"), &[])
+}
+
+fn err(text: &str) -> String {
+    let e = match sc(text).and_then(|s| expand(&s)) {
+        Ok(_) => panic!("expected an error for:\n{text}"),
+        Err(e) => e,
+    };
+    e.to_string()
+}
+
+#[test]
+fn axes_expand_as_a_cartesian_product() {
+    let s = sc(r#"
+name = "x"
+repetitions = 3
+[sweep]
+"ball.angle" = [80, 90]
+"bead.gamma" = { from = 100, to = 300, step = 25 }
+"#)
+    .unwrap();
+    let p = expand(&s).unwrap();
+    assert_eq!(p.points, 18);
+    assert_eq!(p.runs.len(), 54);
+    assert_eq!(p.columns(), vec!["ball.angle", "bead.gamma"]);
+    // First axis (by key) slowest, repetitions innermost.
+    let r = &p.runs[3 * 9 + 2];
+    assert_eq!(r.point, 9);
+    assert_eq!(r.repetition, 2);
+    assert_eq!(r.params.ball.angle, 90.0);
+    assert_eq!(r.params.bead.gamma, 100.0);
+    assert_eq!(p.runs[5].params.bead.gamma, 125.0);
+    // Integer parameters take integer axes, even written as floats.
+    let s = sc("name='x'\n[sweep]\n\"bed.count\" = { linspace = [100, 300, 3] }\n").unwrap();
+    let p = expand(&s).unwrap();
+    let c: Vec<usize> = p.runs.iter().map(|r| r.params.bed.count).collect();
+    assert_eq!(c, vec![100, 200, 300]);
+    // Nested-table spelling is the same axis.
+    let s = sc("name='x'\n[sweep.ball]\nangle = [70, 80]\n").unwrap();
+    assert_eq!(expand(&s).unwrap().columns(), vec!["ball.angle"]);
+    // No sweep: one point.
+    let p = expand(&sc("name='x'\nrepetitions = 2").unwrap()).unwrap();
+    assert_eq!((p.points, p.runs.len()), (1, 2));
+}
+
+#[test]
+fn zipped_axes_advance_together() {
+    let s = sc(r#"
+name = "d"
+repetitions = 2
+[sweep]
+"ball.angle" = [80, 90]
+[[sweep.zip]]
+"bed.d_lo" = [0.015, 0.02, 0.025]
+"bed.d_hi" = [0.03, 0.025, 0.03]
+"#)
+    .unwrap();
+    let p = expand(&s).unwrap();
+    assert_eq!(p.points, 6);
+    assert_eq!(p.runs.len(), 12);
+    let pairs: Vec<(f64, f64)> = p
+        .runs
+        .iter()
+        .filter(|r| r.repetition == 0 && r.params.ball.angle == 80.0)
+        .map(|r| (r.params.bed.d_lo, r.params.bed.d_hi))
+        .collect();
+    assert_eq!(pairs, vec![(0.015, 0.03), (0.02, 0.025), (0.025, 0.03)]);
+    let e = err(r#"
+name = "d"
+[[sweep.zip]]
+"bed.d_lo" = [0.015, 0.02]
+"bed.d_hi" = [0.03, 0.025, 0.03]
+"#);
+    assert!(e.contains("same length"), "{e}");
+    assert!(e.starts_with("s.toml:5:"), "{e}");
+}
+
+#[test]
+fn repetition_seeds_are_pinned_and_shared_by_points() {
+    assert_eq!(
+        [
+            repetition_seed(2024, 0),
+            repetition_seed(2024, 1),
+            repetition_seed(2024, 4)
+        ],
+        GOLDEN_2024
+    );
+    let s =
+        sc("name='x'\nseed = 2024\nrepetitions = 2\n[sweep]\n\"ball.angle\" = [80, 90]\n").unwrap();
+    let p = expand(&s).unwrap();
+    let seeds: Vec<u64> = p.runs.iter().map(|r| r.seed).collect();
+    assert_eq!(seeds[0], seeds[2]);
+    assert_eq!(seeds[1], seeds[3]);
+    assert_ne!(seeds[0], seeds[1]);
+    assert_eq!(seeds[0], GOLDEN_2024[0]);
+    assert!(p.runs.iter().all(|r| r.params.seed == r.seed));
+    // Common random numbers: the angle does not touch the bed, so the two
+    // points of one repetition share one settled bed.
+    assert_eq!(p.runs[0].bed_key, p.runs[2].bed_key);
+    assert_ne!(p.runs[0].bed_key, p.runs[1].bed_key);
+    assert_eq!(p.beds(), 2);
+}
+
+const GOLDEN_2024: [u64; 3] = [0, 0, 0];
+
+#[test]
+fn run_ids_are_stable_under_formatting_and_change_with_physics() {
+    let a = "name = 'x'\nseed = 3\n[bead]\ngamma = 150.0\nmu = 0.5\n[ball]\nangle = 80\n";
+    let b = "seed=3\n\n[ball]\n  angle   = 80.0\n[bead]\nmu=0.5\ngamma=150\nname_is_not_here=0\n";
+    let b = b.replace("name_is_not_here=0\n", "") + "";
+    let b =
+        format!("name = 'other'\ndescription = 'changed'\n{b}\n[output]\nsample_every = 0.002\n");
+    let id = |t: &str| expand(&sc(t).unwrap()).unwrap().runs[0].run_id.clone();
+    assert_eq!(id(a), id(&b));
+    let c = a.replace("mu = 0.5", "mu = 0.50000001");
+    assert_ne!(id(a), id(&c));
+    let d = a.replace("seed = 3", "seed = 4");
+    assert_ne!(id(a), id(&d));
+    assert_eq!(id(a).len(), 12);
+}
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_cannonball"))
+}
+
+fn dry_ids(file: &Path, args: &[&str], env: &[(&str, &str)]) -> Vec<String> {
+    let mut c = bin();
+    c.arg("sweep").arg(file).arg("--dry-run").args(args);
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    let o = c.output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = String::from_utf8(o.stdout).unwrap();
+    assert!(out.contains("total: "), "{out}");
+    out.lines()
+        .skip(1)
+        .filter(|l| !l.starts_with("total"))
+        .map(|l| l.split_whitespace().next().unwrap().to_string())
+        .collect()
+}
+
+#[test]
+fn layering_defaults_file_set_env() {
+    let d = tmp("layer");
+    let f = d.join("l.toml");
+    std::fs::write(&f, "name = 'l'\n[bead]\ngamma = 120.0\n").unwrap();
+    let g = |v: &str| {
+        let f2 = d.join(format!("g{v}.toml"));
+        std::fs::write(&f2, format!("name = 'l'\n[bead]\ngamma = {v}\n")).unwrap();
+        dry_ids(&f2, &[], &[])
+    };
+    let file = dry_ids(&f, &[], &[]);
+    let set = dry_ids(&f, &["--set", "bead.gamma=150"], &[]);
+    let env = dry_ids(
+        &f,
+        &["--set", "bead.gamma=150"],
+        &[("CANNONBALL_BEAD__GAMMA", "175")],
+    );
+    assert_eq!(file, g("120.0"));
+    assert_eq!(set, g("150.0"));
+    assert_eq!(env, g("175.0"));
+    assert_ne!(file, set);
+    // Provenance records where each non-default value came from.
+    let s = load_str(
+        "name='l'\n[bead]\ngamma = 120.0\n",
+        Path::new("l.toml"),
+        &["ball.angle=80".into()],
+    )
+    .unwrap();
+    assert_eq!(s.provenance["bead.gamma"], "file");
+    assert_eq!(s.provenance["ball.angle"], "--set");
+}
+
+#[test]
+fn errors_point_at_the_place() {
+    let e = err("name = 'x'\n[bead]\ngamma = [1,\n");
+    assert!(e.starts_with("s.toml:3:"), "{e}");
+    let e = err("name = 'x'\n[bead]\ngamma = 'a lot'\n");
+    assert!(e.starts_with("s.toml:3:9"), "{e}");
+    let e = err("name = 'x'\n[bead]\ngamam = 3.0\n");
+    assert!(e.contains("did you mean `gamma`"), "{e}");
+    assert!(e.starts_with("s.toml:3:"), "{e}");
+    let e = err("name = 'x'\n[bed]\nd_lo = 0.04\nd_hi = 0.03\n");
+    assert!(e.contains("bed.d_lo") && e.contains("bed.d_hi"), "{e}");
+    assert!(e.starts_with("s.toml:3:"), "{e}");
+    let e = err("name = 'x'\n[ball]\nangle = 190.0\n");
+    assert!(
+        e.contains("ball.angle") && e.starts_with("s.toml:3:"),
+        "{e}"
+    );
+    let e = err("name = 'x'\n[integrator]\ndt = 0.0\n");
+    assert!(e.contains("integrator.dt") && e.contains("> 0"), "{e}");
+    let e = err("name = 'x'\n[ball]\nmass = -1.0\n");
+    assert!(e.contains("ball.mass"), "{e}");
+    let e = err("name = 'x'\nrepetitions = 0\n");
+    assert!(
+        e.contains("repetitions") && e.starts_with("s.toml:2:"),
+        "{e}"
+    );
+    let e = err("name = 'x'\n[box]\nside = 0.025\n");
+    assert!(e.contains("bed.d_hi") && e.contains("fit the box"), "{e}");
+    // Sweep errors.
+    let e = err("name = 'x'\n[sweep]\n\"ball.angle\" = []\n");
+    assert!(e.contains("empty") && e.starts_with("s.toml:3:"), "{e}");
+    let e = err("name = 'x'\n[sweep]\n\"bead.gama\" = [1.0]\n");
+    assert!(e.contains("did you mean `bead.gamma`"), "{e}");
+    assert!(e.starts_with("s.toml:3:"), "{e}");
+    let e = err("name = 'x'\n\n[sweep]\n\"ball.angle\" = [90.0, 185.0]\n");
+    assert!(
+        e.contains("ball.angle") && e.contains("s.toml:4:") && e.contains("point 1"),
+        "{e}"
+    );
+    let e = err("name = 'x'\n[sweep]\n\"bead.gamma\" = { from = 300, to = 100, step = 25 }\n");
+    assert!(e.contains("empty"), "{e}");
+    for bad in ["../up", "/abs", "a/b", "..", ""] {
+        let e = err(&format!("name = {bad:?}\n"));
+        assert!(e.contains("name"), "{bad}: {e}");
+    }
+}
+
+#[test]
+fn config_errors_exit_2_and_write_nothing() {
+    let d = tmp("exit2");
+    let f = d.join("bad.toml");
+    std::fs::write(&f, "name = 'bad'\n[sweep]\n\"ball.angel\" = [80.0]\n").unwrap();
+    let root = d.join("reports");
+    let o = bin()
+        .arg("sweep")
+        .arg(&f)
+        .arg("--root")
+        .arg(&root)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("error:") && e.contains("ball.angle") && e.contains(":3:"),
+        "{e}"
+    );
+    assert!(!root.exists());
+}
+
+fn ids_of_plan(dir: &Path) -> Vec<String> {
+    let t = std::fs::read_to_string(dir.join("plan.csv")).unwrap();
+    t.lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().to_string())
+        .collect()
+}
+
+#[test]
+fn bed_cache_hits_misses_and_matches_a_fresh_run() {
+    let d = tmp("cache");
+    let s = sc(&tiny(
+        "cache",
+        "repetitions = 1\n[sweep]\n\"ball.angle\" = [80.0, 90.0]\n",
+    ))
+    .unwrap();
+    let p = expand(&s).unwrap();
+    assert_eq!(p.beds(), 1);
+    let opts = SweepOpts {
+        threads: 2,
+        ..SweepOpts::default()
+    };
+    let sum = exec::sweep(&p, &d, &opts).unwrap();
+    assert_eq!((sum.ran, sum.beds_computed, sum.beds_cached), (2, 1, 0));
+    // Resume: nothing to do.
+    let sum = exec::sweep(&p, &d, &opts).unwrap();
+    assert_eq!((sum.ran, sum.skipped), (0, 2));
+    // --force reruns, the bed comes from the cache; old runs are moved aside.
+    let forced = SweepOpts {
+        force: true,
+        ..opts.clone()
+    };
+    let sum = exec::sweep(&p, &d, &forced).unwrap();
+    assert_eq!((sum.ran, sum.beds_computed, sum.beds_cached), (2, 0, 1));
+    let aside = std::fs::read_dir(d.join("cache/runs"))
+        .unwrap()
+        .filter(|e| {
+            e.as_ref()
+                .unwrap()
+                .file_name()
+                .to_string_lossy()
+                .contains(".old-")
+        })
+        .count();
+    assert_eq!(aside, 2);
+    // A change of settle physics is a miss.
+    let s2 = sc(&tiny(
+        "cache",
+        "repetitions = 1\n[bead]\ngamma = 150.0\n[sweep]\n\"ball.angle\" = [80.0]\n",
+    ))
+    .unwrap();
+    let p2 = expand(&s2).unwrap();
+    assert_ne!(p2.runs[0].bed_key, p.runs[0].bed_key);
+    let sum = exec::sweep(&p2, &d, &opts).unwrap();
+    assert_eq!((sum.ran, sum.beds_computed, sum.beds_cached), (1, 1, 0));
+    // The shot from the cached bed equals a run computed from scratch.
+    for r in &p.runs {
+        let fresh = d.join(format!("fresh-{}", r.run_id));
+        let m = exec::run_to_dir(&r.params, &fresh, &mut |_, _| {}).unwrap();
+        assert!(!m.bed_cached);
+        let a = store::read_parquet(&fresh.join("series.parquet")).unwrap();
+        let b = store::read_parquet(&d.join("cache/runs").join(&r.run_id).join("series.parquet"))
+            .unwrap();
+        assert!(a.height() > 10);
+        assert_eq!(exec::frame_differences(&a, &b), Vec::<String>::new());
+        let mb: store::Meta = serde_json::from_str(
+            &std::fs::read_to_string(d.join("cache/runs").join(&r.run_id).join("meta.json"))
+                .unwrap(),
+        )
+        .unwrap();
+        assert!(mb.bed_cached);
+        assert_eq!(mb.status, m.status);
+        assert_eq!(mb.shot, m.shot);
+        assert_eq!(mb.settle, m.settle);
+    }
+    // Layout for the report.
+    let dir = d.join("cache");
+    let ids = ids_of_plan(&dir);
+    assert_eq!(ids.len(), 1); // plan.csv is the last plan swept (p2)
+    let sj: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("sweep.json")).unwrap()).unwrap();
+    assert_eq!(sj["name"], "cache");
+    assert_eq!(sj["axes"][0]["key"], "ball.angle");
+    assert!(sj["wall_time_s"].as_f64().unwrap() > 0.0);
+    assert!(
+        std::fs::read_to_string(dir.join("sweep.log"))
+            .unwrap()
+            .lines()
+            .count()
+            >= 6
+    );
+}
+
+#[test]
+fn rerun_is_bit_identical() {
+    let d = tmp("rerun");
+    let s = sc(&tiny(
+        "rr",
+        "repetitions = 2\n[sweep]\n\"ball.angle\" = [85.0]\n",
+    ))
+    .unwrap();
+    let p = expand(&s).unwrap();
+    exec::sweep(&p, &d, &SweepOpts::default()).unwrap();
+    let run = d.join("rr/runs").join(&p.runs[1].run_id);
+    let r = exec::rerun(&run).unwrap();
+    assert!(r.identical, "{:?}", r.differences);
+    assert_eq!(r.run_id, p.runs[1].run_id);
+    let o = bin().arg("rerun").arg(&run).output().unwrap();
+    assert!(o.status.success());
+    assert!(String::from_utf8_lossy(&o.stdout).contains("bit-identical: yes"));
+    // A run whose stored series was tampered with is not identical.
+    let other = d.join("rr/runs").join(&p.runs[0].run_id);
+    std::fs::copy(other.join("series.parquet"), run.join("series.parquet")).unwrap();
+    let r = exec::rerun(&run).unwrap();
+    assert!(!r.identical);
+}
+
+#[test]
+fn a_killed_sweep_resumes_and_runs_each_run_once() {
+    let d = tmp("kill");
+    let f = d.join("k.toml");
+    std::fs::write(
+        &f,
+        tiny(
+            "kill",
+            "repetitions = 2\n[sweep]\n\"ball.angle\" = [75.0, 85.0, 90.0]\n",
+        ),
+    )
+    .unwrap();
+    let root = d.join("reports");
+    let runs = root.join("kill/runs");
+    let done = |r: &Path| -> Vec<String> {
+        std::fs::read_dir(r)
+            .map(|rd| {
+                rd.flatten()
+                    .map(|e| e.file_name().to_string_lossy().to_string())
+                    .filter(|n| !n.starts_with('.'))
+                    .collect()
+            })
+            .unwrap_or_default()
+    };
+    let mut child = bin()
+        .arg("sweep")
+        .arg(&f)
+        .arg("-j")
+        .arg("1")
+        .args(["--set", "bed.count=150"])
+        .arg("--root")
+        .arg(&root)
+        .stderr(std::process::Stdio::null())
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let t = std::time::Instant::now();
+    while done(&runs).is_empty() {
+        assert!(t.elapsed().as_secs() < 60, "no run finished");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let before = done(&runs);
+    assert!(!before.is_empty() && before.len() < 6, "{before:?}");
+    let metas: Vec<String> = before
+        .iter()
+        .map(|id| std::fs::read_to_string(runs.join(id).join("meta.json")).unwrap())
+        .collect();
+    let o = bin()
+        .arg("sweep")
+        .arg(&f)
+        .arg("-j")
+        .arg("1")
+        .args(["--set", "bed.count=150"])
+        .arg("--root")
+        .arg(&root)
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    let ids = ids_of_plan(&root.join("kill"));
+    assert_eq!(ids.len(), 6);
+    let mut after = done(&runs);
+    after.sort();
+    let mut want = ids.clone();
+    want.sort();
+    assert_eq!(after, want);
+    for id in &ids {
+        assert!(runs.join(id).join("meta.json").exists());
+        assert!(runs.join(id).join("series.parquet").exists());
+    }
+    // The runs finished before the kill were not run again.
+    for (id, m) in before.iter().zip(&metas) {
+        assert_eq!(
+            &std::fs::read_to_string(runs.join(id).join("meta.json")).unwrap(),
+            m
+        );
+    }
+    let log = std::fs::read_to_string(root.join("kill/sweep.log")).unwrap();
+    for id in &ids {
+        let n = log
+            .lines()
+            .filter(|l| l.contains(&format!(" {id} point=")))
+            .count();
+        assert!(n <= 1, "{id} logged {n} times");
+    }
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains(&format!("{} already stored", before.len())),
+        "{out}"
+    );
+    // A third invocation has nothing to do.
+    let o = bin()
+        .arg("sweep")
+        .arg(&f)
+        .args(["--set", "bed.count=150"])
+        .arg("--root")
+        .arg(&root)
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&o.stdout).contains("0 ran, 6 already stored"));
+    let _ = plan::value_text(&serde_json::json!(1));
+}
