@@ -619,7 +619,11 @@ mod tests {
         assert_ne!(repetition_seed(8, 0), repetition_seed(7, 0));
     }
 
-    const GOLDEN_7: [u64; 3] = [0, 0, 0];
+    const GOLDEN_7: [u64; 3] = [
+        2910824217569608635,
+        3098856782162503994,
+        12991601491111613745,
+    ];
 
     #[test]
     fn range_and_spaces() {

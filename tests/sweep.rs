@@ -22,8 +22,6 @@ fn tmp(tag: &str) -> PathBuf {
 
 /// A tiny scene: 60 beads in a 0.12 m box, short phases.
 const TINY: &str = r#"
-description = "tiny"
-seed = 11
 [box]
 side = 0.12
 [bed]
@@ -41,7 +39,7 @@ max_time = 0.04
 "#;
 
 fn tiny(name: &str, extra: &str) -> String {
-    format!("name = \"{name}\"\n{extra}\n{TINY}")
+    format!("name = \"{name}\"\ndescription = \"tiny\"\nseed = 11\n{extra}\n{TINY}")
 }
 
 fn sc(text: &str) -> Result<cannonball::scenario::Scenario, ScenarioError> {
@@ -119,7 +117,7 @@ name = "d"
 "bed.d_hi" = [0.03, 0.025, 0.03]
 "#);
     assert!(e.contains("same length"), "{e}");
-    assert!(e.starts_with("s.toml:5:"), "{e}");
+    assert!(e.starts_with("s.toml:4:"), "{e}");
 }
 
 #[test]
@@ -148,7 +146,11 @@ fn repetition_seeds_are_pinned_and_shared_by_points() {
     assert_eq!(p.beds(), 2);
 }
 
-const GOLDEN_2024: [u64; 3] = [0, 0, 0];
+const GOLDEN_2024: [u64; 3] = [
+    3080959604347521991,
+    18123447844947586703,
+    12758052663091535568,
+];
 
 #[test]
 fn run_ids_are_stable_under_formatting_and_change_with_physics() {
@@ -464,12 +466,15 @@ fn a_killed_sweep_resumes_and_runs_each_run_once() {
         .arg(&root)
         .output()
         .unwrap();
+    // The tiny runs hit stop.max_time (status time_limit), so the sweep
+    // reports them and exits 1; a config or store error would be 2.
     assert_eq!(
         o.status.code(),
-        Some(0),
+        Some(1),
         "{}",
         String::from_utf8_lossy(&o.stdout)
     );
+    assert!(String::from_utf8_lossy(&o.stdout).contains("time_limit 6"));
     let ids = ids_of_plan(&root.join("kill"));
     assert_eq!(ids.len(), 6);
     let mut after = done(&runs);
