@@ -1,11 +1,13 @@
 //! cannonball: DEM simulation of a cannonball fired into a granular bed,
 //! inside a declarative experiment framework.
 //!
-//! Data flows one way: [`scenario`] → [`engine`] → [`exec`] → [`store`].
+//! Data flows one way: [`scenario`] → [`plan`] → [`engine`] → [`exec`] →
+//! [`store`] → [`report`].
 
 pub mod bench;
 pub mod engine;
 pub mod exec;
+pub mod plan;
 pub mod report;
 pub mod scenario;
 pub mod store;
