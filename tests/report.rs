@@ -140,12 +140,13 @@ fn beds() -> (String, String) {
 fn make_sweep(tag: &str, points: usize, reps: usize, n: usize, failed: bool) -> PathBuf {
     let dir = tmp_dir(tag).join("gamma");
     std::fs::create_dir_all(dir.join("runs")).unwrap();
-    let mut plan = String::from("run_id,point,repetition,seed,bead.gamma\n");
+    // The layout `cannonball sweep` writes: bed_key is not an axis.
+    let mut plan = String::from("run_id,point,repetition,seed,bed_key,bead.gamma\n");
     let (bed, fin) = beds();
     for p in 0..points {
         for r in 0..reps {
             let id = format!("r{p}x{r}");
-            plan.push_str(&format!("{id},{p},{r},{},{}\n", 1 + r, gamma(p)));
+            plan.push_str(&format!("{id},{p},{r},{},bed{p}{r},{}\n", 1 + r, gamma(p)));
             let rd = dir.join("runs").join(&id);
             std::fs::create_dir_all(&rd).unwrap();
             let len = shot_len(r, reps, n);
@@ -167,8 +168,8 @@ fn make_sweep(tag: &str, points: usize, reps: usize, n: usize, failed: bool) -> 
         }
     }
     if failed {
-        plan.push_str(&format!("zzfailed,0,{reps},99,{}\n", gamma(0)));
-        plan.push_str(&format!("zzmissing,1,{reps},98,{}\n", gamma(1)));
+        plan.push_str(&format!("zzfailed,0,{reps},99,bedf,{}\n", gamma(0)));
+        plan.push_str(&format!("zzmissing,1,{reps},98,bedm,{}\n", gamma(1)));
         let rd = dir.join("runs").join("zzfailed");
         std::fs::create_dir_all(&rd).unwrap();
         let meta = serde_json::json!({
@@ -208,6 +209,11 @@ fn aggregation_matches_hand_values() {
     let (points, reps, n) = (2, 3, 101);
     let dir = make_sweep("agg", points, reps, n, false);
     let d = data::load(&dir).unwrap();
+    assert_eq!(
+        d.axis_columns,
+        vec!["bead.gamma".to_string()],
+        "bed_key is not an axis"
+    );
     assert_eq!(d.runs.len(), 6);
     assert_eq!(d.series.len(), 6);
     let a = data::aggregate(&d).unwrap();

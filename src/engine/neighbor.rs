@@ -125,6 +125,8 @@ pub struct VerletList {
     pub nbr: Vec<u32>,
     pub rev_start: Vec<u32>,
     pub rev: Vec<u32>,
+    /// Inverse of `rev`: pair k is entry `rev_slot[k]` of the reverse lists.
+    pub rev_slot: Vec<u32>,
     /// Positions at the last build.
     pub x_ref: Vec<V3>,
     pub grid: CellGrid,
@@ -260,6 +262,8 @@ impl VerletList {
         }
         self.rev.clear();
         self.rev.resize(self.nbr.len(), 0);
+        self.rev_slot.clear();
+        self.rev_slot.resize(self.nbr.len(), 0);
         // Scan pairs in order; reuse old_start as the cursor buffer.
         self.old_start.clear();
         self.old_start
@@ -267,6 +271,7 @@ impl VerletList {
         for (k, &j) in self.nbr.iter().enumerate() {
             let slot = &mut self.old_start[j as usize];
             self.rev[*slot as usize] = k as u32;
+            self.rev_slot[k] = *slot;
             *slot += 1;
         }
         self.old_start.clear();

@@ -174,8 +174,13 @@ pub struct World {
     list_dirty: bool,
     /// Largest squared distance of a predicted bead position from `x_ref`.
     pending_maxd2: f64,
+    /// Force on the second body of each listed pair, stored in reverse-list
+    /// order (slot `rev_slot[k]`), so each bead reads its slots contiguously.
     fpair: Vec<V3>,
     tpair: Vec<V3>,
+    /// Sum over each bead's own pairs (it is the first body), from the pair pass.
+    f_own: Vec<V3>,
+    t_own: Vec<V3>,
     shear: Vec<V3>,
     wall_shear: Vec<[V3; 5]>,
     large_wall_shear: Vec<[V3; 5]>,
@@ -216,6 +221,12 @@ impl World {
             pending_maxd2: 0.0,
             fpair: Vec::new(),
             tpair: Vec::new(),
+            f_own: vec![V3::zeros(); n],
+            t_own: if rot {
+                vec![V3::zeros(); n]
+            } else {
+                Vec::new()
+            },
             shear: Vec::new(),
             wall_shear: if rot {
                 vec![[V3::zeros(); 5]; n]
@@ -423,6 +434,8 @@ impl World {
         let fp = Ptr::new(&mut self.fpair);
         let tp = Ptr::new(&mut self.tpair);
         let sp = Ptr::new(&mut self.shear);
+        let fo = Ptr::new(&mut self.f_own);
+        let to = Ptr::new(&mut self.t_own);
         par_ranges(
             n,
             self.chunk,
@@ -431,17 +444,21 @@ impl World {
                 let mut dummy = V3::zeros();
                 for i in range {
                     let (xi, vi, ri) = (b.x[i], b.vp[i], b.radius[i]);
+                    let mut f_i = V3::zeros();
+                    let mut t_i = V3::zeros();
                     for k in nl.start[i] as usize..nl.start[i + 1] as usize {
                         let j = nl.nbr[k] as usize;
                         let d = xi - b.x[j];
                         let r2 = d.norm_squared();
                         let rs = ri + b.radius[j];
-                        // SAFETY: slot k belongs to body i only, and each i to one task.
-                        let f = unsafe { fp.at(k) };
+                        // SAFETY: pair k (and its reverse slot) belongs to
+                        // body i only, and each i to one task.
+                        let slot = nl.rev_slot[k] as usize;
+                        let f = unsafe { fp.at(slot) };
                         if r2 >= rs * rs {
                             *f = V3::zeros();
                             if T::ROTATION {
-                                unsafe { *tp.at(k) = V3::zeros() };
+                                unsafe { *tp.at(slot) = V3::zeros() };
                             }
                             if T::HISTORY {
                                 unsafe { *sp.at(k) = V3::zeros() };
@@ -461,8 +478,16 @@ impl World {
                         };
                         let (fk, tq) = contact::<T, DAMP, CLAMP>(&c, rs - r, &nrm, &vc, shear, dt);
                         *f = fk;
+                        f_i += fk;
                         if T::ROTATION {
-                            unsafe { *tp.at(k) = tq };
+                            unsafe { *tp.at(slot) = tq };
+                            t_i += tq;
+                        }
+                    }
+                    unsafe {
+                        *fo.at(i) = f_i;
+                        if T::ROTATION {
+                            *to.at(i) = t_i;
                         }
                     }
                 }
@@ -574,6 +599,7 @@ impl World {
         let nl = &self.nl;
         let fpair = &self.fpair;
         let tpair = &self.tpair;
+        let (f_own, t_own) = (&self.f_own, &self.t_own);
         let b = &mut self.beads;
         let (x, radius, inv_mass, inv_inertia) = (&b.x, &b.radius, &b.inv_mass, &b.inv_inertia);
         let x_ref = &nl.x_ref;
@@ -603,22 +629,18 @@ impl World {
                 let mut dummy = [V3::zeros(); 5];
                 let mut maxd2 = 0.0f64;
                 for i in range {
-                    let mut f = V3::zeros();
-                    let own = nl.start[i] as usize..nl.start[i + 1] as usize;
-                    let rev = &nl.rev[nl.rev_start[i] as usize..nl.rev_start[i + 1] as usize];
-                    for k in own.clone() {
-                        f += fpair[k];
-                    }
-                    for &k in rev {
-                        f -= fpair[k as usize];
+                    // Own pairs first (summed in the pair pass), then the
+                    // pairs where this bead is second, in ascending pair order.
+                    let mut f = f_own[i];
+                    let rev = nl.rev_start[i] as usize..nl.rev_start[i + 1] as usize;
+                    for m in rev.clone() {
+                        f -= fpair[m];
                     }
                     let mut tq = V3::zeros();
                     if T::ROTATION {
-                        for k in own {
-                            tq += tpair[k];
-                        }
-                        for &k in rev {
-                            tq += tpair[k as usize];
+                        tq = t_own[i];
+                        for m in rev {
+                            tq += tpair[m];
                         }
                         tq *= -radius[i];
                     }

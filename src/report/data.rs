@@ -294,7 +294,9 @@ pub fn load(dir: &Path) -> Result<SweepData, ReportError> {
     let cr = find("repetition");
     let cs = find("seed");
     let axis_idx: Vec<usize> = (0..header.len())
-        .filter(|&i| !["run_id", "point", "repetition", "seed"].contains(&header[i].trim()))
+        .filter(|&i| {
+            !["run_id", "point", "repetition", "seed", "bed_key"].contains(&header[i].trim())
+        })
         .collect();
     let axis_columns: Vec<String> = axis_idx
         .iter()
