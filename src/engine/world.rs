@@ -133,22 +133,31 @@ impl<T> Ptr<T> {
     }
 }
 
-/// Run `f` over `0..n` in chunks, in parallel, and reduce the results.
-fn par_ranges<R: Send + Sync + Copy>(
-    n: usize,
-    chunk: usize,
+/// Run `f` on each bead range `parts[t]..parts[t + 1]` in parallel and
+/// reduce the results in range order. Work stealing (not a broadcast), so a
+/// run never waits for a thread busy with another run of a sweep; with one
+/// range per thread the calling thread keeps the first range, so in practice
+/// each core works on the same beads in every pass. The split changes the
+/// schedule only, never a result.
+fn par_parts<R: Send + Sync + Copy>(
+    parts: &[usize],
     id: R,
     f: impl Fn(std::ops::Range<usize>) -> R + Sync,
     red: impl Fn(R, R) -> R + Sync + Send,
 ) -> R {
-    let chunks = n.div_ceil(chunk);
-    if chunks <= 1 {
-        return if n == 0 { id } else { f(0..n) };
+    let np = parts.len().saturating_sub(1);
+    match np {
+        0 => id,
+        1 => f(parts[0]..parts[1]),
+        2 => {
+            let (a, b) = rayon::join(|| f(parts[0]..parts[1]), || f(parts[1]..parts[2]));
+            red(a, b)
+        }
+        _ => (0..np)
+            .into_par_iter()
+            .map(|t| f(parts[t]..parts[t + 1]))
+            .reduce(|| id, red),
     }
-    (0..chunks)
-        .into_par_iter()
-        .map(|c| f(c * chunk..((c + 1) * chunk).min(n)))
-        .reduce(|| id, red)
 }
 
 /// Stage counters (wall-clock seconds are measured by the caller).
@@ -191,7 +200,11 @@ pub struct World {
     t_lb: Vec<V3>,
     large_f: Vec<V3>,
     large_t: Vec<V3>,
-    chunk: usize,
+    /// Bead ranges of the parallel passes, one per thread, balanced by the
+    /// pairs each bead handles; recomputed when the lists or the thread count
+    /// change. They change the schedule only, never a result.
+    parts: Vec<usize>,
+    parts_key: (u64, usize),
 }
 
 impl World {
@@ -257,7 +270,8 @@ impl World {
             },
             large_f: vec![V3::zeros(); nl_],
             large_t: vec![V3::zeros(); nl_],
-            chunk: 512,
+            parts: Vec::new(),
+            parts_key: (u64::MAX, 0),
         };
         w.init_accelerations();
         w
@@ -352,6 +366,7 @@ impl World {
                 self.build_candidates(b);
             }
         }
+        self.balance();
         self.pair_pass::<T, DAMP, CLAMP>();
         if !self.large.is_empty() {
             self.large_pass::<T, DAMP, CLAMP>();
@@ -402,6 +417,42 @@ impl World {
         }
     }
 
+    /// Split the beads into one range per thread with about equal work
+    /// (pairs handled + a constant per bead); serial below `SERIAL_BELOW`.
+    fn balance(&mut self) {
+        let n = self.beads.len();
+        let threads = rayon::current_num_threads();
+        let parts = if threads <= 1 || n < SERIAL_BELOW {
+            1
+        } else {
+            threads
+        };
+        let key = (self.nl.builds, parts);
+        if self.parts_key == key {
+            return;
+        }
+        self.parts_key = key;
+        self.parts.clear();
+        self.parts.push(0);
+        let nl = &self.nl;
+        let weight = |i: usize| {
+            (nl.start[i + 1] - nl.start[i] + nl.rev_start[i + 1] - nl.rev_start[i]) as u64 + 4
+        };
+        let total: u64 = (0..n).map(weight).sum();
+        let mut acc = 0u64;
+        for i in 0..n {
+            acc += weight(i);
+            let next = self.parts.len() as u64;
+            if next < parts as u64 && acc * parts as u64 >= total * next {
+                self.parts.push(i + 1);
+            }
+        }
+        while self.parts.len() < parts + 1 {
+            self.parts.push(n);
+        }
+        *self.parts.last_mut().expect("parts") = n;
+    }
+
     fn build_candidates(&mut self, b: usize) {
         let skin = self.model.skin;
         let xb = self.large.x[b];
@@ -426,7 +477,6 @@ impl World {
 
     /// Bead–bead pair forces, one slot per listed pair (SPEC §2).
     fn pair_pass<T: Tangential, const DAMP: bool, const CLAMP: bool>(&mut self) {
-        let n = self.beads.len();
         let dt = self.model.dt;
         let c = self.model.bead_bead;
         let b = &self.beads;
@@ -436,9 +486,8 @@ impl World {
         let sp = Ptr::new(&mut self.shear);
         let fo = Ptr::new(&mut self.f_own);
         let to = Ptr::new(&mut self.t_own);
-        par_ranges(
-            n,
-            self.chunk,
+        par_parts(
+            &self.parts,
             (),
             |range| {
                 let mut dummy = V3::zeros();
@@ -590,7 +639,6 @@ impl World {
         init: bool,
         beeman: bool,
     ) -> f64 {
-        let n = self.beads.len();
         let dt = self.model.dt;
         let g = self.model.gravity.unwrap_or_else(V3::zeros);
         let walls = self.model.walls;
@@ -621,9 +669,8 @@ impl World {
         let flb = Ptr::new(&mut self.f_lb);
         let tlb = Ptr::new(&mut self.t_lb);
         let wsh = Ptr::new(&mut self.wall_shear);
-        par_ranges(
-            n,
-            self.chunk,
+        par_parts(
+            &self.parts,
             0.0f64,
             |range| {
                 let mut dummy = [V3::zeros(); 5];
@@ -818,6 +865,9 @@ impl World {
         self.counters = counters;
     }
 }
+
+/// Scenes with fewer beads than this step serially.
+const SERIAL_BELOW: usize = 1000;
 
 /// Predictor of one body (SPEC §3). Beeman:
 /// r(t+dt) = r + v dt + (2/3 a − 1/6 a_prev) dt², v_p = v + (3/2 a − 1/2 a_prev) dt.
