@@ -471,7 +471,7 @@ pub fn cached_bed(
 }
 
 /// Options of a sweep.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct SweepOpts {
     /// Runs in parallel (rayon pool size); 0 = all cores.
     pub threads: usize,
@@ -483,18 +483,6 @@ pub struct SweepOpts {
     pub fail_fast: bool,
     /// Draw indicatif bars (else plain log lines).
     pub tty: bool,
-}
-
-impl Default for SweepOpts {
-    fn default() -> Self {
-        SweepOpts {
-            threads: 0,
-            force: false,
-            retry_failed: false,
-            fail_fast: false,
-            tty: false,
-        }
-    }
 }
 
 /// What a sweep did.
@@ -718,7 +706,7 @@ pub fn sweep(plan: &Plan, root: &Path, opts: &SweepOpts) -> Result<SweepSummary,
         let d = runs_dir.join(&r.run_id);
         if d.exists() {
             match read_meta(&d) {
-                Some(m) if !opts.force && !(opts.retry_failed && m.status == Status::Failed) => {
+                Some(m) if !(opts.force || opts.retry_failed && m.status == Status::Failed) => {
                     summary.skipped += 1;
                     *summary.by_status.entry(m.status.name().into()).or_default() += 1;
                     if m.status != Status::Done {

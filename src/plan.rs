@@ -325,7 +325,7 @@ fn axis_values(ctx: &Ctx, key: &str, v: &toml::Value) -> Result<Vec<J>, Scenario
                         format!("axis {key}: a range needs numbers from, to and step"),
                     ));
                 };
-                if !(step > 0.0) || !from.is_finite() || !to.is_finite() {
+                if step.is_nan() || step <= 0.0 || !from.is_finite() || !to.is_finite() {
                     return Err(
                         ctx.err(key, format!("axis {key}: step must be > 0 (found {step})"))
                     );

@@ -318,7 +318,7 @@ fn every_figure_exists_and_is_well_formed_svg() {
     );
     let files = referenced_files(&html);
     assert!(
-        files.len() >= 3 * 3 + 8 + 1,
+        files.len() > 3 * 3 + 8,
         "figures referenced: {}",
         files.len()
     );

@@ -396,6 +396,9 @@ pub struct Band {
     pub count: Vec<u32>,
 }
 
+/// (mean, sample std with ddof = 1, count) of a per-run metric over a point.
+pub type MeanStdCount = (Option<f64>, Option<f64>, u32);
+
 /// Aggregates of a sweep.
 #[derive(Debug, Clone)]
 pub struct Aggregates {
@@ -410,7 +413,7 @@ pub struct Aggregates {
     /// (point, observable) → band, from `series`.
     pub bands: BTreeMap<(usize, String), Band>,
     /// (point, metric) → (mean, std, count), from `summary`.
-    pub point_metrics: BTreeMap<(usize, String), (Option<f64>, Option<f64>, u32)>,
+    pub point_metrics: BTreeMap<(usize, String), MeanStdCount>,
     /// Common time span of the shot over all runs loaded [s].
     pub t_max: f64,
 }
@@ -639,10 +642,10 @@ pub fn aggregate(d: &SweepData) -> Result<Aggregates, ReportError> {
         let m = f64_col(&summary, &format!("{k}_mean")).unwrap_or_default();
         let s = f64_col(&summary, &format!("{k}_std")).unwrap_or_default();
         let c = u32_vals(&summary, &format!("{k}_count"));
-        for i in 0..pts.len() {
+        for (i, &pt) in pts.iter().enumerate() {
             let cnt = c.get(i).copied().unwrap_or(0);
             point_metrics.insert(
-                (pts[i] as usize, k.to_string()),
+                (pt as usize, k.to_string()),
                 (
                     m.get(i).copied().flatten(),
                     if cnt >= 2 {
