@@ -127,6 +127,8 @@ pub struct VerletList {
     pub rev: Vec<u32>,
     /// Inverse of `rev`: pair k is entry `rev_slot[k]` of the reverse lists.
     pub rev_slot: Vec<u32>,
+    /// Listed pairs of each body that touched at the build (a cost estimate).
+    pub touching: Vec<u32>,
     /// Positions at the last build.
     pub x_ref: Vec<V3>,
     pub grid: CellGrid,
@@ -144,6 +146,7 @@ pub struct VerletList {
 struct ChunkBuf {
     nbr: Vec<u32>,
     counts: Vec<u32>,
+    touching: Vec<u32>,
 }
 
 impl VerletList {
@@ -180,11 +183,13 @@ impl VerletList {
         let search = |c: usize, buf: &mut ChunkBuf| {
             buf.nbr.clear();
             buf.counts.clear();
+            buf.touching.clear();
             for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
                 let xi = x[i];
                 let ri = r[i];
                 let cc = grid.coords(&xi);
                 let seg = buf.nbr.len();
+                let mut touching = 0u32;
                 for cz in cc[2].saturating_sub(1)..=(cc[2] + 1).min(dims[2] - 1) {
                     for cy in cc[1].saturating_sub(1)..=(cc[1] + 1).min(dims[1] - 1) {
                         for cx in cc[0].saturating_sub(1)..=(cc[0] + 1).min(dims[0] - 1) {
@@ -197,9 +202,12 @@ impl VerletList {
                                 if (j as usize) <= i {
                                     continue;
                                 }
-                                let cut = ri + r[j as usize] + skin;
-                                if (xi - x[j as usize]).norm_squared() < cut * cut {
+                                let rs = ri + r[j as usize];
+                                let cut = rs + skin;
+                                let d2 = (xi - x[j as usize]).norm_squared();
+                                if d2 < cut * cut {
                                     buf.nbr.push(j);
+                                    touching += (d2 < rs * rs) as u32;
                                 }
                             }
                         }
@@ -207,6 +215,7 @@ impl VerletList {
                 }
                 buf.nbr[seg..].sort_unstable();
                 buf.counts.push((buf.nbr.len() - seg) as u32);
+                buf.touching.push(touching);
             }
         };
         if nchunks > 1 {
@@ -219,8 +228,10 @@ impl VerletList {
         }
         self.start.clear();
         self.nbr.clear();
+        self.touching.clear();
         self.start.push(0);
         for buf in &self.chunks[..nchunks] {
+            self.touching.extend_from_slice(&buf.touching);
             for &k in &buf.counts {
                 let last = *self.start.last().unwrap_or(&0);
                 self.start.push(last + k);

@@ -133,6 +133,26 @@ impl<T> Ptr<T> {
     }
 }
 
+/// Boundaries `0 = p0 ≤ p1 ≤ … ≤ p_parts = n` with about equal total weight
+/// in each range.
+fn split(out: &mut Vec<usize>, n: usize, parts: usize, weight: impl Fn(usize) -> u64) {
+    out.clear();
+    out.push(0);
+    let total: u64 = (0..n).map(&weight).sum();
+    let mut acc = 0u64;
+    for i in 0..n {
+        acc += weight(i);
+        let next = out.len() as u64;
+        if next < parts as u64 && acc * parts as u64 >= total * next {
+            out.push(i + 1);
+        }
+    }
+    while out.len() < parts + 1 {
+        out.push(n);
+    }
+    *out.last_mut().expect("parts") = n;
+}
+
 /// Run `f` on each bead range `parts[t]..parts[t + 1]` in parallel and
 /// reduce the results in range order. Work stealing (not a broadcast), so a
 /// run never waits for a thread busy with another run of a sweep; with one
@@ -204,6 +224,7 @@ pub struct World {
     /// pairs each bead handles; recomputed when the lists or the thread count
     /// change. They change the schedule only, never a result.
     parts: Vec<usize>,
+    parts_gather: Vec<usize>,
     parts_key: (u64, usize),
 }
 
@@ -271,6 +292,7 @@ impl World {
             large_f: vec![V3::zeros(); nl_],
             large_t: vec![V3::zeros(); nl_],
             parts: Vec::new(),
+            parts_gather: Vec::new(),
             parts_key: (u64::MAX, 0),
         };
         w.init_accelerations();
@@ -417,8 +439,10 @@ impl World {
         }
     }
 
-    /// Split the beads into one range per thread with about equal work
-    /// (pairs handled + a constant per bead); serial below `SERIAL_BELOW`.
+    /// Split the beads into one range per thread for each parallel pass, with
+    /// about equal work: the pair pass costs per listed pair, the gather pass
+    /// mostly per bead (one range split cannot balance both: in a bed the
+    /// lower beads hold most pairs). Serial below `SERIAL_BELOW` beads.
     fn balance(&mut self) {
         let n = self.beads.len();
         let threads = rayon::current_num_threads();
@@ -432,25 +456,14 @@ impl World {
             return;
         }
         self.parts_key = key;
-        self.parts.clear();
-        self.parts.push(0);
         let nl = &self.nl;
-        let weight = |i: usize| {
-            (nl.start[i + 1] - nl.start[i] + nl.rev_start[i + 1] - nl.rev_start[i]) as u64 + 4
-        };
-        let total: u64 = (0..n).map(weight).sum();
-        let mut acc = 0u64;
-        for i in 0..n {
-            acc += weight(i);
-            let next = self.parts.len() as u64;
-            if next < parts as u64 && acc * parts as u64 >= total * next {
-                self.parts.push(i + 1);
-            }
-        }
-        while self.parts.len() < parts + 1 {
-            self.parts.push(n);
-        }
-        *self.parts.last_mut().expect("parts") = n;
+        // A touching pair costs about four times a listed one that is apart.
+        split(&mut self.parts, n, parts, |i| {
+            (nl.start[i + 1] - nl.start[i] + 3 * nl.touching[i]) as u64 + 1
+        });
+        split(&mut self.parts_gather, n, parts, |i| {
+            (nl.rev_start[i + 1] - nl.rev_start[i]) as u64 + 6
+        });
     }
 
     fn build_candidates(&mut self, b: usize) {
@@ -670,7 +683,7 @@ impl World {
         let tlb = Ptr::new(&mut self.t_lb);
         let wsh = Ptr::new(&mut self.wall_shear);
         par_parts(
-            &self.parts,
+            &self.parts_gather,
             0.0f64,
             |range| {
                 let mut dummy = [V3::zeros(); 5];
