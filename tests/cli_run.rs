@@ -200,3 +200,29 @@ fn bench_json_has_the_agreed_keys() {
     assert!(v["peak_rss_bytes"].as_u64().unwrap() > 0);
     assert_eq!(v["identical"], true);
 }
+
+#[test]
+fn set_and_env_errors_name_their_layer_and_suggest() {
+    let d = tmp("layers");
+    std::fs::write(d.join("tiny.toml"), TINY).unwrap();
+    let out = cb(&["run", "tiny.toml", "--set", "bead.gama=3"], &d);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--set bead.gama=3") && err.contains("did you mean `gamma`"),
+        "{err}"
+    );
+    let out = Command::new(env!("CARGO_BIN_EXE_cannonball"))
+        .args(["run", "tiny.toml"])
+        .env("CANNONBALL_BALL__SPEEDD", "3")
+        .current_dir(&d)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("CANNONBALL_BALL__SPEEDD") && err.contains("did you mean `speed`"),
+        "{err}"
+    );
+    assert!(!d.join("reports").exists());
+}

@@ -95,12 +95,18 @@ pub fn distance(a: &str, b: &str) -> usize {
 /// Turn serde's "unknown field `x`, expected one of `a`, `b`" into a message
 /// with the nearest valid key.
 fn suggest(msg: &str) -> String {
-    let Some(rest) = msg.strip_prefix("unknown field `") else {
+    // serde: "unknown field `x`, expected one of `a`, `b`"; figment:
+    // "unknown field: found `x`, expected `one of `a`, `b``".
+    let Some(rest) = msg
+        .strip_prefix("unknown field `")
+        .or_else(|| msg.strip_prefix("unknown field: found `"))
+    else {
         return msg.to_string();
     };
     let Some((bad, tail)) = rest.split_once('`') else {
         return msg.to_string();
     };
+    let tail = tail.replace("`one of ", "one of `").replace("``", "`");
     let valid: Vec<&str> = tail.split('`').skip(1).step_by(2).collect();
     match valid.iter().min_by_key(|v| distance(bad, v)) {
         Some(best) if distance(bad, best) <= bad.len().max(2) / 2 + 1 => {
@@ -221,17 +227,27 @@ pub fn load_str(text: &str, path: &Path, sets: &[String]) -> Result<Scenario, Sc
     }
     fig = fig.merge(Env::prefixed("CANNONBALL_").split("__"));
     let mut params: Params = fig.extract().map_err(|e| {
-        let origin = e
-            .metadata
-            .as_ref()
-            .map(|m| m.name.to_string())
-            .unwrap_or_else(|| "configuration".into());
         let key = e.path.join(".");
         let msg = suggest(&e.kind.to_string());
-        ScenarioError::Layer {
-            origin: format!("{origin} (key {key})"),
-            msg,
-        }
+        // Name the layer the way the user wrote it.
+        let name = e.metadata.as_ref().map(|m| m.name.to_string());
+        let from_set = sets.iter().find(|s| {
+            s.split('=')
+                .next()
+                .is_some_and(|k| k.trim() == key || key.starts_with(&format!("{}.", k.trim())))
+        });
+        let origin = match (from_set, name) {
+            (Some(s), _) => format!("--set {s}"),
+            (None, Some(n)) if n.contains("nvironment") => {
+                format!(
+                    "environment variable CANNONBALL_{}",
+                    key.to_uppercase().replace('.', "__")
+                )
+            }
+            (None, Some(n)) => format!("{n} (key {key})"),
+            (None, None) => format!("configuration (key {key})"),
+        };
+        ScenarioError::Layer { origin, msg }
     })?;
     // Relative bed files are relative to the scenario's folder.
     if let Some(f) = &params.bed.file {
