@@ -341,7 +341,7 @@ fn sweep(
                 .map(|(k, v)| format!("{k} {v}"))
                 .collect();
             println!(
-                "sweep {}: {} runs ({} ran, {} already stored{}): {}; beds settled {} / reused {}; {:.1} s wall ({:.1} s in runs)",
+                "sweep {}: {} runs ({} ran, {} already stored{}): {}; beds: {} settled, {} loaded from the bed cache; {:.1} s wall ({:.1} s in runs)",
                 plan.name,
                 s.total,
                 s.ran,
