@@ -343,7 +343,7 @@ fn every_figure_exists_and_is_well_formed_svg() {
         } else if name.starts_with("depth_") {
             &["time [s]", "ball depth [m]"]
         } else if name.starts_with("sum_") {
-            &["bead.gamma"]
+            &["bead.gamma [kg/s]"]
         } else if name.starts_with("side_") {
             &["y [m]", "z [m]", "before impact", "after impact"]
         } else if name.starts_with("overlap") {

@@ -100,6 +100,24 @@ struct Rules {
     window: u64,
 }
 
+impl Rules {
+    fn of(
+        min_time: f64,
+        max_time: f64,
+        ke_threshold: f64,
+        delta_threshold: f64,
+        window: u32,
+    ) -> Self {
+        Rules {
+            min_time,
+            max_time,
+            ke_threshold,
+            delta_threshold,
+            window: window as u64,
+        }
+    }
+}
+
 /// Run `w` until a stop rule fires.
 fn run_phase(
     w: &mut World,
@@ -261,13 +279,13 @@ pub fn settle_phase(p: &Params, bodies: Vec<BodyInit>, sink: &mut dyn Sink) -> P
         &mut w,
         p,
         Phase::Settle,
-        Rules {
-            min_time: s.min_time,
-            max_time: s.max_time,
-            ke_threshold: s.ke_threshold,
-            delta_threshold: s.delta_threshold,
-            window: s.window_steps as u64,
-        },
+        Rules::of(
+            s.min_time,
+            s.max_time,
+            s.ke_threshold,
+            s.delta_threshold,
+            s.window_steps,
+        ),
         None,
         &mut tee,
     );
@@ -345,13 +363,13 @@ pub fn shot_phase(p: &Params, bed: &PreparedBed, sink: &mut dyn Sink) -> (PhaseO
         &mut w,
         p,
         Phase::Shot,
-        Rules {
-            min_time: s.min_time,
-            max_time: s.max_time,
-            ke_threshold: s.ke_threshold,
-            delta_threshold: s.delta_threshold,
-            window: s.window_steps as u64,
-        },
+        Rules::of(
+            s.min_time,
+            s.max_time,
+            s.ke_threshold,
+            s.delta_threshold,
+            s.window_steps,
+        ),
         tops.map(|t| t.1),
         sink,
     );

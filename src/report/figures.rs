@@ -164,6 +164,23 @@ fn band_chart(
     Ok(s)
 }
 
+/// An axis name with its SI unit, from the parameter's last path segment.
+fn with_unit(key: &str) -> String {
+    let leaf = key.rsplit('.').next().unwrap_or(key);
+    let unit = match leaf {
+        "gamma" | "wall_gamma" => "kg/s",
+        "kn" | "kt" | "wall_kn" | "wall_kt" => "N/m",
+        "angle" => "deg",
+        "speed" => "m/s",
+        "mass" | "p_mass" => "kg",
+        "density" => "kg/m³",
+        "d_lo" | "d_hi" | "diameter" | "gap" | "side" | "skin" | "max_height" => "m",
+        "dt" | "min_time" | "max_time" | "sample_every" => "s",
+        _ => "-",
+    };
+    format!("{key} [{unit}]")
+}
+
 /// Points with error bars against the swept parameter (one series per curve).
 /// `xs` are numeric positions; `xlabels` label them when categorical.
 #[allow(clippy::type_complexity)]
@@ -714,7 +731,7 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
             } else {
                 errorbar_chart(
                     &title,
-                    &x_key,
+                    &with_unit(&x_key),
                     ylab,
                     &[(String::new(), color(0), pts_e)],
                     xl.as_deref(),
