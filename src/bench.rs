@@ -82,9 +82,18 @@ fn same(a: &World, b: &World) -> bool {
 }
 
 /// Run the benchmark.
-pub fn run(beads: usize, settle_steps: u64, impact_steps: u64, threads: usize) -> BenchResult {
+pub fn run(
+    beads: usize,
+    settle_steps: u64,
+    impact_steps: u64,
+    threads: usize,
+    skin: Option<f64>,
+) -> BenchResult {
     let mut p = Params::default();
     p.bed.count = beads;
+    if let Some(s) = skin {
+        p.neighbor.skin = s;
+    }
     let bodies = generate_bed(&p, p.seed).expect("the paper bed fits its box");
     let model = Model::from_params(&p);
     let pool = |n| {

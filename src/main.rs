@@ -89,6 +89,9 @@ enum Cmd {
         /// Threads for the multi-thread figures (default: all cores).
         #[arg(long, short = 'j')]
         threads: Option<usize>,
+        /// Verlet skin [m] (default: the parameter default, neighbor.skin).
+        #[arg(long)]
+        skin: Option<f64>,
     },
 }
 
@@ -163,10 +166,11 @@ fn main() -> ExitCode {
             settle_steps,
             impact_steps,
             threads,
+            skin,
         } => {
             let n = threads
                 .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-            let r = bench::run(beads, settle_steps, impact_steps, n);
+            let r = bench::run(beads, settle_steps, impact_steps, n, skin);
             if json {
                 println!("{}", serde_json::to_string(&r).expect("json"));
             } else {
