@@ -216,8 +216,6 @@ pub struct World {
     cand: Vec<Vec<u32>>,
     cand_ref: Vec<V3>,
     large_shear: Vec<Vec<V3>>,
-    f_lb: Vec<V3>,
-    t_lb: Vec<V3>,
     large_f: Vec<V3>,
     large_t: Vec<V3>,
     /// Bead ranges of the parallel passes, one per thread, balanced by the
@@ -276,16 +274,6 @@ impl World {
             cand_ref: vec![V3::zeros(); nl_],
             large_shear: if rot {
                 vec![vec![V3::zeros(); n]; nl_]
-            } else {
-                Vec::new()
-            },
-            f_lb: if nl_ > 0 {
-                vec![V3::zeros(); n]
-            } else {
-                Vec::new()
-            },
-            t_lb: if nl_ > 0 && rot {
-                vec![V3::zeros(); n]
             } else {
                 Vec::new()
             },
@@ -592,10 +580,12 @@ impl World {
                     &mut dummy
                 };
                 let (f, tq) = contact::<T, DAMP, CLAMP>(&c, rs - r, &nrm, &vc, shear, dt);
-                self.f_lb[i] += f;
+                // Into the bead's own-pair sum: the gather adds it in one read.
+                self.f_own[i] += f;
                 fb -= f;
                 if T::ROTATION {
-                    self.t_lb[i] -= tq * bd.radius[i];
+                    // n × F_t, like the pair slots; the gather scales by −R_i.
+                    self.t_own[i] += tq;
                     tb -= tq * rb;
                 }
             }
@@ -656,7 +646,6 @@ impl World {
         let g = self.model.gravity.unwrap_or_else(V3::zeros);
         let walls = self.model.walls;
         let cw = self.model.bead_wall;
-        let has_large = !self.large.is_empty();
         let nl = &self.nl;
         let fpair = &self.fpair;
         let tpair = &self.tpair;
@@ -679,8 +668,6 @@ impl World {
             Ptr::new(&mut b.alpha),
             Ptr::new(&mut b.alpha_prev),
         );
-        let flb = Ptr::new(&mut self.f_lb);
-        let tlb = Ptr::new(&mut self.t_lb);
         let wsh = Ptr::new(&mut self.wall_shear);
         par_parts(
             &self.parts_gather,
@@ -706,16 +693,6 @@ impl World {
                     }
                     // SAFETY (all Ptr uses below): index i belongs to this task
                     // only, and no other task reads it during this pass.
-                    if has_large {
-                        let fl = unsafe { flb.at(i) };
-                        f += *fl;
-                        *fl = V3::zeros();
-                        if T::ROTATION {
-                            let tl = unsafe { tlb.at(i) };
-                            tq += *tl;
-                            *tl = V3::zeros();
-                        }
-                    }
                     let vpi = unsafe { vp.at(i) };
                     let wpi = if T::ROTATION {
                         unsafe { *wp.at(i) }
