@@ -251,3 +251,32 @@ fn unstable_time_step_is_caught_by_the_guard() {
         "no NaN is stored"
     );
 }
+
+#[test]
+fn avx2_and_baseline_builds_give_identical_states() {
+    use cannonball::engine::world::{Model, World, simd_available};
+    if !simd_available() {
+        eprintln!("no AVX2 on this CPU: nothing to compare");
+        return;
+    }
+    for tangential in [
+        cannonball::scenario::params::Tangential::Paper,
+        cannonball::scenario::params::Tangential::Coulomb,
+    ] {
+        let mut p = small(9);
+        p.contact.tangential = tangential;
+        let bodies = generate_bed(&p, 9).unwrap();
+        let mut m = Model::from_params(&p);
+        m.simd = true;
+        let mut a = World::new(m, &bodies);
+        m.simd = false;
+        let mut b = World::new(m, &bodies);
+        for _ in 0..3000 {
+            a.step();
+            b.step();
+        }
+        assert_eq!(a.beads.x, b.beads.x, "{tangential:?}");
+        assert_eq!(a.beads.v, b.beads.v, "{tangential:?}");
+        assert_eq!(a.beads.w, b.beads.w, "{tangential:?}");
+    }
+}

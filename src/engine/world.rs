@@ -76,6 +76,9 @@ pub struct Model {
     pub gravity: Option<V3>,
     pub walls: Walls,
     pub skin: f64,
+    /// Use the AVX2 builds of the hot passes (detected at run time; results
+    /// are bit-identical either way).
+    pub simd: bool,
     pub bead_bead: PairCoef,
     pub bead_wall: PairCoef,
     pub ball_bead: PairCoef,
@@ -103,6 +106,7 @@ impl Model {
                 p.container.floor,
             ),
             skin: p.neighbor.skin,
+            simd: simd_available(),
             bead_bead: pairs[0].into(),
             bead_wall: pairs[1].into(),
             ball_bead: pairs[2].into(),
@@ -111,6 +115,18 @@ impl Model {
     }
     pub fn rotation(&self) -> bool {
         self.tangential == TangentialKind::Coulomb
+    }
+}
+
+/// AVX2 and FMA present (x86-64 only).
+pub fn simd_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
     }
 }
 
@@ -186,6 +202,175 @@ pub struct Counters {
     pub steps: u64,
     pub list_builds: u64,
     pub candidate_builds: u64,
+}
+
+// The two hot passes, written once and compiled twice: for the baseline
+// target and for AVX2 (chosen at run time, see `Model::simd`).
+macro_rules! pair_pass_body {
+    ($s:ident) => {{
+        let dt = $s.model.dt;
+        let c = $s.model.bead_bead;
+        let b = &$s.beads;
+        let nl = &$s.nl;
+        let fp = Ptr::new(&mut $s.fpair);
+        let tp = Ptr::new(&mut $s.tpair);
+        let sp = Ptr::new(&mut $s.shear);
+        let fo = Ptr::new(&mut $s.f_own);
+        let to = Ptr::new(&mut $s.t_own);
+        par_parts(
+            &$s.parts,
+            (),
+            |range| {
+                let mut dummy = V3::zeros();
+                for i in range {
+                    let (xi, vi, ri) = (b.x[i], b.vp[i], b.radius[i]);
+                    let mut f_i = V3::zeros();
+                    let mut t_i = V3::zeros();
+                    for k in nl.start[i] as usize..nl.start[i + 1] as usize {
+                        let j = nl.nbr[k] as usize;
+                        let d = xi - b.x[j];
+                        let r2 = d.norm_squared();
+                        let rs = ri + b.radius[j];
+                        // SAFETY: pair k (and its reverse slot) belongs to
+                        // body i only, and each i to one task.
+                        let slot = nl.rev_slot[k] as usize;
+                        let f = unsafe { fp.at(slot) };
+                        if r2 >= rs * rs {
+                            *f = V3::zeros();
+                            if T::ROTATION {
+                                unsafe { *tp.at(slot) = V3::zeros() };
+                            }
+                            if T::HISTORY {
+                                unsafe { *sp.at(k) = V3::zeros() };
+                            }
+                            continue;
+                        }
+                        let r = r2.sqrt();
+                        let nrm = d * (1.0 / r);
+                        let mut vc = vi - b.vp[j];
+                        if T::ROTATION {
+                            vc -= (b.wp[i] * ri + b.wp[j] * b.radius[j]).cross(&nrm);
+                        }
+                        let shear = if T::HISTORY {
+                            unsafe { sp.at(k) }
+                        } else {
+                            &mut dummy
+                        };
+                        let (fk, tq) = contact::<T, DAMP, CLAMP>(&c, rs - r, &nrm, &vc, shear, dt);
+                        *f = fk;
+                        f_i += fk;
+                        if T::ROTATION {
+                            unsafe { *tp.at(slot) = tq };
+                            t_i += tq;
+                        }
+                    }
+                    unsafe {
+                        *fo.at(i) = f_i;
+                        if T::ROTATION {
+                            *to.at(i) = t_i;
+                        }
+                    }
+                }
+            },
+            |_, _| (),
+        );
+    }};
+}
+
+macro_rules! gather_correct_body {
+    ($s:ident, $init:ident, $beeman:ident) => {{
+        let dt = $s.model.dt;
+        let g = $s.model.gravity.unwrap_or_else(V3::zeros);
+        let walls = $s.model.walls;
+        let cw = $s.model.bead_wall;
+        let nl = &$s.nl;
+        let fpair = &$s.fpair;
+        let tpair = &$s.tpair;
+        let (f_own, t_own) = (&$s.f_own, &$s.t_own);
+        let b = &mut $s.beads;
+        let (x, radius, inv_mass, inv_inertia) = (&b.x, &b.radius, &b.inv_mass, &b.inv_inertia);
+        let x_ref = &nl.x_ref;
+        let (v, a, a_prev) = (
+            Ptr::new(&mut b.v),
+            Ptr::new(&mut b.a),
+            Ptr::new(&mut b.a_prev),
+        );
+        let (xn, vp, wp) = (
+            Ptr::new(&mut b.xn),
+            Ptr::new(&mut b.vp),
+            Ptr::new(&mut b.wp),
+        );
+        let (w, al, al_prev) = (
+            Ptr::new(&mut b.w),
+            Ptr::new(&mut b.alpha),
+            Ptr::new(&mut b.alpha_prev),
+        );
+        let wsh = Ptr::new(&mut $s.wall_shear);
+        par_parts(
+            &$s.parts_gather,
+            0.0f64,
+            |range| {
+                let mut dummy = [V3::zeros(); 5];
+                let mut maxd2 = 0.0f64;
+                for i in range {
+                    // Own pairs first (summed in the pair pass), then the
+                    // pairs where this bead is second, in ascending pair order.
+                    let mut f = f_own[i];
+                    let rev = nl.rev_start[i] as usize..nl.rev_start[i + 1] as usize;
+                    for m in rev.clone() {
+                        f -= fpair[m];
+                    }
+                    let mut tq = V3::zeros();
+                    if T::ROTATION {
+                        tq = t_own[i];
+                        for m in rev {
+                            tq += tpair[m];
+                        }
+                        tq *= -radius[i];
+                    }
+                    // SAFETY (all Ptr uses below): index i belongs to this task
+                    // only, and no other task reads it during this pass.
+                    let vpi = unsafe { vp.at(i) };
+                    let wpi = if T::ROTATION {
+                        unsafe { *wp.at(i) }
+                    } else {
+                        V3::zeros()
+                    };
+                    if walls.any() {
+                        let shear = if T::HISTORY {
+                            unsafe { wsh.at(i) }
+                        } else {
+                            &mut dummy
+                        };
+                        let (fw, tw) = wall_forces::<T, DAMP, CLAMP>(
+                            &walls, &cw, &x[i], vpi, &wpi, radius[i], shear, dt,
+                        );
+                        f += fw;
+                        tq += tw;
+                    }
+                    let a_new = f * inv_mass[i] + g;
+                    unsafe {
+                        let (vi, ai, api) = (v.at(i), a.at(i), a_prev.at(i));
+                        apply_at(vi, vpi, ai, api, a_new, $init, $beeman, dt);
+                        let (xni, vpn) = predict_one(&x[i], vi, ai, api, dt, $beeman);
+                        *xn.at(i) = xni;
+                        *vpi = vpn;
+                        if let Some(r) = x_ref.get(i) {
+                            maxd2 = maxd2.max((xni - r).norm_squared());
+                        }
+                        if T::ROTATION {
+                            let al_new = tq * inv_inertia[i];
+                            let (wi, ali, alpi) = (w.at(i), al.at(i), al_prev.at(i));
+                            apply_at(wi, &wpi, ali, alpi, al_new, $init, $beeman, dt);
+                            *wp.at(i) = predict_spin(wi, ali, alpi, dt, $beeman);
+                        }
+                    }
+                }
+                maxd2
+            },
+            f64::max,
+        )
+    }};
 }
 
 /// All state of a simulation.
@@ -478,72 +663,23 @@ impl World {
 
     /// Bead–bead pair forces, one slot per listed pair (SPEC §2).
     fn pair_pass<T: Tangential, const DAMP: bool, const CLAMP: bool>(&mut self) {
-        let dt = self.model.dt;
-        let c = self.model.bead_bead;
-        let b = &self.beads;
-        let nl = &self.nl;
-        let fp = Ptr::new(&mut self.fpair);
-        let tp = Ptr::new(&mut self.tpair);
-        let sp = Ptr::new(&mut self.shear);
-        let fo = Ptr::new(&mut self.f_own);
-        let to = Ptr::new(&mut self.t_own);
-        par_parts(
-            &self.parts,
-            (),
-            |range| {
-                let mut dummy = V3::zeros();
-                for i in range {
-                    let (xi, vi, ri) = (b.x[i], b.vp[i], b.radius[i]);
-                    let mut f_i = V3::zeros();
-                    let mut t_i = V3::zeros();
-                    for k in nl.start[i] as usize..nl.start[i + 1] as usize {
-                        let j = nl.nbr[k] as usize;
-                        let d = xi - b.x[j];
-                        let r2 = d.norm_squared();
-                        let rs = ri + b.radius[j];
-                        // SAFETY: pair k (and its reverse slot) belongs to
-                        // body i only, and each i to one task.
-                        let slot = nl.rev_slot[k] as usize;
-                        let f = unsafe { fp.at(slot) };
-                        if r2 >= rs * rs {
-                            *f = V3::zeros();
-                            if T::ROTATION {
-                                unsafe { *tp.at(slot) = V3::zeros() };
-                            }
-                            if T::HISTORY {
-                                unsafe { *sp.at(k) = V3::zeros() };
-                            }
-                            continue;
-                        }
-                        let r = r2.sqrt();
-                        let nrm = d * (1.0 / r);
-                        let mut vc = vi - b.vp[j];
-                        if T::ROTATION {
-                            vc -= (b.wp[i] * ri + b.wp[j] * b.radius[j]).cross(&nrm);
-                        }
-                        let shear = if T::HISTORY {
-                            unsafe { sp.at(k) }
-                        } else {
-                            &mut dummy
-                        };
-                        let (fk, tq) = contact::<T, DAMP, CLAMP>(&c, rs - r, &nrm, &vc, shear, dt);
-                        *f = fk;
-                        f_i += fk;
-                        if T::ROTATION {
-                            unsafe { *tp.at(slot) = tq };
-                            t_i += tq;
-                        }
-                    }
-                    unsafe {
-                        *fo.at(i) = f_i;
-                        if T::ROTATION {
-                            *to.at(i) = t_i;
-                        }
-                    }
-                }
-            },
-            |_, _| (),
-        );
+        if self.model.simd {
+            // SAFETY: `simd` is set only when the CPU has AVX2 and FMA.
+            unsafe { self.pair_pass_avx2::<T, DAMP, CLAMP>() }
+        } else {
+            self.pair_pass_base::<T, DAMP, CLAMP>()
+        }
+    }
+
+    /// The pair pass compiled for AVX2 (same arithmetic, same results: no
+    /// contraction into fused multiply-adds is allowed).
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn pair_pass_avx2<T: Tangential, const DAMP: bool, const CLAMP: bool>(&mut self) {
+        pair_pass_body!(self)
+    }
+
+    fn pair_pass_base<T: Tangential, const DAMP: bool, const CLAMP: bool>(&mut self) {
+        pair_pass_body!(self)
     }
 
     /// Large bodies against their candidate beads, each other and the walls.
@@ -642,97 +778,29 @@ impl World {
         init: bool,
         beeman: bool,
     ) -> f64 {
-        let dt = self.model.dt;
-        let g = self.model.gravity.unwrap_or_else(V3::zeros);
-        let walls = self.model.walls;
-        let cw = self.model.bead_wall;
-        let nl = &self.nl;
-        let fpair = &self.fpair;
-        let tpair = &self.tpair;
-        let (f_own, t_own) = (&self.f_own, &self.t_own);
-        let b = &mut self.beads;
-        let (x, radius, inv_mass, inv_inertia) = (&b.x, &b.radius, &b.inv_mass, &b.inv_inertia);
-        let x_ref = &nl.x_ref;
-        let (v, a, a_prev) = (
-            Ptr::new(&mut b.v),
-            Ptr::new(&mut b.a),
-            Ptr::new(&mut b.a_prev),
-        );
-        let (xn, vp, wp) = (
-            Ptr::new(&mut b.xn),
-            Ptr::new(&mut b.vp),
-            Ptr::new(&mut b.wp),
-        );
-        let (w, al, al_prev) = (
-            Ptr::new(&mut b.w),
-            Ptr::new(&mut b.alpha),
-            Ptr::new(&mut b.alpha_prev),
-        );
-        let wsh = Ptr::new(&mut self.wall_shear);
-        par_parts(
-            &self.parts_gather,
-            0.0f64,
-            |range| {
-                let mut dummy = [V3::zeros(); 5];
-                let mut maxd2 = 0.0f64;
-                for i in range {
-                    // Own pairs first (summed in the pair pass), then the
-                    // pairs where this bead is second, in ascending pair order.
-                    let mut f = f_own[i];
-                    let rev = nl.rev_start[i] as usize..nl.rev_start[i + 1] as usize;
-                    for m in rev.clone() {
-                        f -= fpair[m];
-                    }
-                    let mut tq = V3::zeros();
-                    if T::ROTATION {
-                        tq = t_own[i];
-                        for m in rev {
-                            tq += tpair[m];
-                        }
-                        tq *= -radius[i];
-                    }
-                    // SAFETY (all Ptr uses below): index i belongs to this task
-                    // only, and no other task reads it during this pass.
-                    let vpi = unsafe { vp.at(i) };
-                    let wpi = if T::ROTATION {
-                        unsafe { *wp.at(i) }
-                    } else {
-                        V3::zeros()
-                    };
-                    if walls.any() {
-                        let shear = if T::HISTORY {
-                            unsafe { wsh.at(i) }
-                        } else {
-                            &mut dummy
-                        };
-                        let (fw, tw) = wall_forces::<T, DAMP, CLAMP>(
-                            &walls, &cw, &x[i], vpi, &wpi, radius[i], shear, dt,
-                        );
-                        f += fw;
-                        tq += tw;
-                    }
-                    let a_new = f * inv_mass[i] + g;
-                    unsafe {
-                        let (vi, ai, api) = (v.at(i), a.at(i), a_prev.at(i));
-                        apply_at(vi, vpi, ai, api, a_new, init, beeman, dt);
-                        let (xni, vpn) = predict_one(&x[i], vi, ai, api, dt, beeman);
-                        *xn.at(i) = xni;
-                        *vpi = vpn;
-                        if let Some(r) = x_ref.get(i) {
-                            maxd2 = maxd2.max((xni - r).norm_squared());
-                        }
-                        if T::ROTATION {
-                            let al_new = tq * inv_inertia[i];
-                            let (wi, ali, alpi) = (w.at(i), al.at(i), al_prev.at(i));
-                            apply_at(wi, &wpi, ali, alpi, al_new, init, beeman, dt);
-                            *wp.at(i) = predict_spin(wi, ali, alpi, dt, beeman);
-                        }
-                    }
-                }
-                maxd2
-            },
-            f64::max,
-        )
+        if self.model.simd {
+            // SAFETY: `simd` is set only when the CPU has AVX2 and FMA.
+            unsafe { self.gather_correct_avx2::<T, DAMP, CLAMP>(init, beeman) }
+        } else {
+            self.gather_correct_base::<T, DAMP, CLAMP>(init, beeman)
+        }
+    }
+
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn gather_correct_avx2<T: Tangential, const DAMP: bool, const CLAMP: bool>(
+        &mut self,
+        init: bool,
+        beeman: bool,
+    ) -> f64 {
+        gather_correct_body!(self, init, beeman)
+    }
+
+    fn gather_correct_base<T: Tangential, const DAMP: bool, const CLAMP: bool>(
+        &mut self,
+        init: bool,
+        beeman: bool,
+    ) -> f64 {
+        gather_correct_body!(self, init, beeman)
     }
 
     /// Observables of the current state (SPEC §5), computed serially in a
