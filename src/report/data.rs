@@ -467,14 +467,7 @@ pub fn aggregate(d: &SweepData) -> Result<Aggregates, ReportError> {
         }
     }
     let h = run_id.len();
-    let mut cols = vec![
-        Column::new("run_id".into(), run_id),
-        Column::new("point".into(), point),
-        Column::new("repetition".into(), rep),
-    ];
-    for (k, c) in d.axis_columns.iter().zip(axis_cols) {
-        cols.push(Column::new(k.as_str().into(), c));
-    }
+    let mut cols = id_columns(run_id, point, rep, &d.axis_columns, axis_cols);
     cols.push(Column::new("idx".into(), idx));
     cols.push(Column::new("t".into(), t));
     for (&k, v) in &obs {
@@ -599,14 +592,7 @@ pub fn aggregate(d: &SweepData) -> Result<Aggregates, ReportError> {
             .push(meanv("ball_speed"));
     }
     let n = m_run.len();
-    let mut cols = vec![
-        Column::new("run_id".into(), m_run),
-        Column::new("point".into(), m_point),
-        Column::new("repetition".into(), m_rep),
-    ];
-    for (k, c) in d.axis_columns.iter().zip(m_axis) {
-        cols.push(Column::new(k.as_str().into(), c));
-    }
+    let mut cols = id_columns(m_run, m_point, m_rep, &d.axis_columns, m_axis);
     cols.push(Column::new("status".into(), m_status));
     cols.push(Column::new("stop_rule".into(), m_reason));
     for (&k, v) in &mv {
@@ -667,4 +653,24 @@ pub fn aggregate(d: &SweepData) -> Result<Aggregates, ReportError> {
         point_metrics,
         t_max,
     })
+}
+
+/// The identifying columns of a frame: run id, point, repetition, axis values.
+fn id_columns<S: AsRef<str>>(
+    run_id: Vec<S>,
+    point: Vec<u32>,
+    rep: Vec<u32>,
+    axis_names: &[String],
+    axis: Vec<Vec<String>>,
+) -> Vec<Column> {
+    let ids: Vec<&str> = run_id.iter().map(|s| s.as_ref()).collect();
+    let mut cols = vec![
+        Column::new("run_id".into(), ids),
+        Column::new("point".into(), point),
+        Column::new("repetition".into(), rep),
+    ];
+    for (k, c) in axis_names.iter().zip(axis) {
+        cols.push(Column::new(k.as_str().into(), c));
+    }
+    cols
 }
