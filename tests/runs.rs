@@ -109,6 +109,63 @@ fn same_seed_same_series_at_one_and_two_threads() {
     assert_ne!(a, d, "different seeds must give different runs");
 }
 
+/// A scene above the serial threshold (1000 beads), so the parallel region,
+/// its chunk stealing and the spatial renumbering are all exercised.
+fn parallel_scene(seed: u64) -> Params {
+    let mut p = small(seed);
+    p.bed.count = 1500;
+    p.bed.d_lo = 0.008;
+    p.bed.d_hi = 0.012;
+    p.ball.diameter = 0.05;
+    p.ball.mass = 0.5;
+    p.settle.min_time = 0.1;
+    p.settle.max_time = 0.1;
+    p.stop.min_time = 0.03;
+    p.stop.max_time = 0.03;
+    p
+}
+
+#[test]
+fn parallel_steps_are_bit_identical_at_one_two_and_three_threads() {
+    for tangential in [
+        cannonball::scenario::params::Tangential::Paper,
+        cannonball::scenario::params::Tangential::Coulomb,
+    ] {
+        let mut p = parallel_scene(4);
+        p.contact.tangential = tangential;
+        let a = series(&p, 1);
+        assert!(
+            a.iter()
+                .any(|s| s.phase == Phase::Shot && s.obs.contacts > 1000)
+        );
+        assert!(a.iter().any(|s| s.obs.ball.is_some_and(|b| b.speed > 0.0)));
+        assert_eq!(a, series(&p, 2), "{tangential:?}");
+        assert_eq!(a, series(&p, 3), "{tangential:?}");
+    }
+}
+
+#[test]
+fn renumbered_beds_keep_every_body() {
+    use cannonball::engine::world::{Model, World};
+    let p = parallel_scene(5);
+    let bodies = generate_bed(&p, 5).unwrap();
+    let w = World::new(Model::from_params(&p), &bodies);
+    let mut back = w
+        .beads
+        .to_init(cannonball::scenario::params::Material::Bead);
+    assert_ne!(back, bodies, "large beds are renumbered in space");
+    back.sort_by_key(|b| b.id);
+    let mut given = bodies.clone();
+    given.sort_by_key(|b| b.id);
+    assert_eq!(back.len(), given.len());
+    for (a, b) in back.iter().zip(&given) {
+        assert_eq!(
+            (a.id, a.pos, a.vel, a.radius, a.mass),
+            (b.id, b.pos, b.vel, b.radius, b.mass)
+        );
+    }
+}
+
 #[test]
 fn coulomb_runs_are_thread_count_independent_too() {
     let mut p = small(3);

@@ -9,6 +9,7 @@ pub mod generate;
 pub mod neighbor;
 pub mod observe;
 pub mod run;
+pub mod schedule;
 pub mod world;
 
 pub use bodies::{Bodies, BodyInit};

@@ -5,7 +5,7 @@
 //! then correct. Pair forces go to one slot per pair and are gathered per body
 //! in a fixed order, so the result is bit-identical whatever the thread count.
 
-use rayon::prelude::*;
+use std::ops::Range;
 
 use super::V3;
 use super::bodies::{Bodies, BodyInit};
@@ -14,6 +14,7 @@ use super::contact::{
 };
 use super::neighbor::VerletList;
 use super::observe::{BallObs, Obs};
+use super::schedule::{self, Chunks, Claims};
 use crate::scenario::params::{Material, Params, Scheme, Tangential as TangentialKind};
 
 /// The box walls present in the scene.
@@ -147,52 +148,11 @@ impl<T> Ptr<T> {
     unsafe fn at<'a>(self, i: usize) -> &'a mut T {
         unsafe { &mut *self.0.add(i) }
     }
-}
-
-/// Boundaries `0 = p0 ≤ p1 ≤ … ≤ p_parts = n` with about equal total weight
-/// in each range.
-fn split(out: &mut Vec<usize>, n: usize, parts: usize, weight: impl Fn(usize) -> u64) {
-    out.clear();
-    out.push(0);
-    let total: u64 = (0..n).map(&weight).sum();
-    let mut acc = 0u64;
-    for i in 0..n {
-        acc += weight(i);
-        let next = out.len() as u64;
-        if next < parts as u64 && acc * parts as u64 >= total * next {
-            out.push(i + 1);
-        }
-    }
-    while out.len() < parts + 1 {
-        out.push(n);
-    }
-    *out.last_mut().expect("parts") = n;
-}
-
-/// Run `f` on each bead range `parts[t]..parts[t + 1]` in parallel and
-/// reduce the results in range order. Work stealing (not a broadcast), so a
-/// run never waits for a thread busy with another run of a sweep; with one
-/// range per thread the calling thread keeps the first range, so in practice
-/// each core works on the same beads in every pass. The split changes the
-/// schedule only, never a result.
-fn par_parts<R: Send + Sync + Copy>(
-    parts: &[usize],
-    id: R,
-    f: impl Fn(std::ops::Range<usize>) -> R + Sync,
-    red: impl Fn(R, R) -> R + Sync + Send,
-) -> R {
-    let np = parts.len().saturating_sub(1);
-    match np {
-        0 => id,
-        1 => f(parts[0]..parts[1]),
-        2 => {
-            let (a, b) = rayon::join(|| f(parts[0]..parts[1]), || f(parts[1]..parts[2]));
-            red(a, b)
-        }
-        _ => (0..np)
-            .into_par_iter()
-            .map(|t| f(parts[t]..parts[t + 1]))
-            .reduce(|| id, red),
+    /// # Safety
+    /// `i` is in bounds and no task writes it during this pass.
+    #[inline(always)]
+    unsafe fn get<'a>(self, i: usize) -> &'a T {
+        unsafe { &*self.0.add(i) }
     }
 }
 
@@ -204,171 +164,218 @@ pub struct Counters {
     pub candidate_builds: u64,
 }
 
-// The two hot passes, written once and compiled twice: for the baseline
-// target and for AVX2 (chosen at run time, see `Model::simd`).
-macro_rules! pair_pass_body {
-    ($s:ident) => {{
+// The two passes of a step, written once and compiled twice: for the
+// baseline target and for AVX2 (chosen at run time, see `Model::simd`).
+// Both run in one parallel region (see `schedule`): the pair pass on chunks
+// of beads, a barrier, then the gather–correct–predict pass.
+macro_rules! region_body {
+    ($s:ident, $init:ident, $beeman:ident) => {{
         let dt = $s.model.dt;
-        let c = $s.model.bead_bead;
-        let b = &$s.beads;
+        let g = $s.model.gravity.unwrap_or_else(V3::zeros);
+        let walls = $s.model.walls;
+        let (c, cw, cb) = ($s.model.bead_bead, $s.model.bead_wall, $s.model.ball_bead);
+        let threads = $s.threads();
+        let n = $s.beads.len();
         let nl = &$s.nl;
+        let x_ref = &nl.x_ref;
+        let (cand, cand_start) = (&$s.cand, &$s.cand_start);
+        let lg = &$s.large;
+        let b = &mut $s.beads;
+        let (x, radius, inv_mass, inv_inertia) = (&b.x, &b.radius, &b.inv_mass, &b.inv_inertia);
+        // Written by the pair pass (each slot by the chunk of its bead).
         let fp = Ptr::new(&mut $s.fpair);
         let tp = Ptr::new(&mut $s.tpair);
         let sp = Ptr::new(&mut $s.shear);
         let fo = Ptr::new(&mut $s.f_own);
         let to = Ptr::new(&mut $s.t_own);
-        par_parts(
-            &$s.parts,
-            (),
-            |range| {
-                let mut dummy = V3::zeros();
-                for i in range {
-                    let (xi, vi, ri) = (b.x[i], b.vp[i], b.radius[i]);
-                    let mut f_i = V3::zeros();
-                    let mut t_i = V3::zeros();
-                    for k in nl.start[i] as usize..nl.start[i + 1] as usize {
-                        let j = nl.nbr[k] as usize;
-                        let d = xi - b.x[j];
-                        let r2 = d.norm_squared();
-                        let rs = ri + b.radius[j];
-                        // SAFETY: pair k (and its reverse slot) belongs to
-                        // body i only, and each i to one task.
-                        let slot = nl.rev_slot[k] as usize;
-                        let f = unsafe { fp.at(slot) };
-                        if r2 >= rs * rs {
-                            *f = V3::zeros();
-                            if T::ROTATION {
-                                unsafe { *tp.at(slot) = V3::zeros() };
-                            }
-                            if T::HISTORY {
-                                unsafe { *sp.at(k) = V3::zeros() };
-                            }
-                            continue;
-                        }
-                        let r = r2.sqrt();
-                        let nrm = d * (1.0 / r);
-                        let mut vc = vi - b.vp[j];
-                        if T::ROTATION {
-                            vc -= (b.wp[i] * ri + b.wp[j] * b.radius[j]).cross(&nrm);
-                        }
-                        let shear = if T::HISTORY {
-                            unsafe { sp.at(k) }
-                        } else {
-                            &mut dummy
-                        };
-                        let (fk, tq) = contact::<T, DAMP, CLAMP>(&c, rs - r, &nrm, &vc, shear, dt);
-                        *f = fk;
-                        f_i += fk;
-                        if T::ROTATION {
-                            unsafe { *tp.at(slot) = tq };
-                            t_i += tq;
-                        }
-                    }
-                    unsafe {
-                        *fo.at(i) = f_i;
-                        if T::ROTATION {
-                            *to.at(i) = t_i;
-                        }
-                    }
-                }
-            },
-            |_, _| (),
-        );
-    }};
-}
-
-macro_rules! gather_correct_body {
-    ($s:ident, $init:ident, $beeman:ident) => {{
-        let dt = $s.model.dt;
-        let g = $s.model.gravity.unwrap_or_else(V3::zeros);
-        let walls = $s.model.walls;
-        let cw = $s.model.bead_wall;
-        let nl = &$s.nl;
-        let fpair = &$s.fpair;
-        let tpair = &$s.tpair;
-        let (f_own, t_own) = (&$s.f_own, &$s.t_own);
-        let b = &mut $s.beads;
-        let (x, radius, inv_mass, inv_inertia) = (&b.x, &b.radius, &b.inv_mass, &b.inv_inertia);
-        let x_ref = &nl.x_ref;
+        let cf = Ptr::new(&mut $s.cand_f);
+        let ct = Ptr::new(&mut $s.cand_t);
+        let lsh = Ptr::new(&mut $s.large_shear);
+        // Read by the pair pass, written by the gather pass.
+        let (vp, wp) = (Ptr::new(&mut b.vp), Ptr::new(&mut b.wp));
+        // Written by the gather pass only.
         let (v, a, a_prev) = (
             Ptr::new(&mut b.v),
             Ptr::new(&mut b.a),
             Ptr::new(&mut b.a_prev),
         );
-        let (xn, vp, wp) = (
-            Ptr::new(&mut b.xn),
-            Ptr::new(&mut b.vp),
-            Ptr::new(&mut b.wp),
-        );
+        let xn = Ptr::new(&mut b.xn);
         let (w, al, al_prev) = (
             Ptr::new(&mut b.w),
             Ptr::new(&mut b.alpha),
             Ptr::new(&mut b.alpha_prev),
         );
         let wsh = Ptr::new(&mut $s.wall_shear);
-        par_parts(
-            &$s.parts_gather,
-            0.0f64,
-            |range| {
-                let mut dummy = [V3::zeros(); 5];
-                let mut maxd2 = 0.0f64;
-                for i in range {
-                    // Own pairs first (summed in the pair pass), then the
-                    // pairs where this bead is second, in ascending pair order.
-                    let mut f = f_own[i];
-                    let rev = nl.rev_start[i] as usize..nl.rev_start[i + 1] as usize;
-                    for m in rev.clone() {
-                        f -= fpair[m];
-                    }
-                    let mut tq = V3::zeros();
-                    if T::ROTATION {
-                        tq = t_own[i];
-                        for m in rev {
-                            tq += tpair[m];
-                        }
-                        tq *= -radius[i];
-                    }
-                    // SAFETY (all Ptr uses below): index i belongs to this task
-                    // only, and no other task reads it during this pass.
-                    let vpi = unsafe { vp.at(i) };
-                    let wpi = if T::ROTATION {
-                        unsafe { *wp.at(i) }
-                    } else {
-                        V3::zeros()
-                    };
-                    if walls.any() {
-                        let shear = if T::HISTORY {
-                            unsafe { wsh.at(i) }
-                        } else {
-                            &mut dummy
-                        };
-                        let (fw, tw) = wall_forces::<T, DAMP, CLAMP>(
-                            &walls, &cw, &x[i], vpi, &wpi, radius[i], shear, dt,
-                        );
-                        f += fw;
-                        tq += tw;
-                    }
-                    let a_new = f * inv_mass[i] + g;
-                    unsafe {
-                        let (vi, ai, api) = (v.at(i), a.at(i), a_prev.at(i));
-                        apply_at(vi, vpi, ai, api, a_new, $init, $beeman, dt);
-                        let (xni, vpn) = predict_one(&x[i], vi, ai, api, dt, $beeman);
-                        *xn.at(i) = xni;
-                        *vpi = vpn;
-                        if let Some(r) = x_ref.get(i) {
-                            maxd2 = maxd2.max((xni - r).norm_squared());
-                        }
+        // SAFETY (every Ptr use below): a chunk writes only the entries of
+        // its own beads (pair slots are stored under their first bead's
+        // reverse slot, candidate slots under their bead), entries written
+        // in one pass are read only after the barrier, and `vp`/`wp` are
+        // read in the pair pass and written in the gather pass only.
+        let pair = |range: Range<usize>| {
+            let mut dummy = V3::zeros();
+            let (lo, hi) = (range.start, range.end);
+            for i in range {
+                let (xi, ri) = (x[i], radius[i]);
+                let vi = unsafe { *vp.get(i) };
+                let mut f_i = V3::zeros();
+                let mut t_i = V3::zeros();
+                for k in nl.start[i] as usize..nl.start[i + 1] as usize {
+                    let j = nl.nbr[k] as usize;
+                    let d = xi - x[j];
+                    let r2 = d.norm_squared();
+                    let rs = ri + radius[j];
+                    let slot = nl.rev_slot[k] as usize;
+                    let f = unsafe { fp.at(slot) };
+                    if r2 >= rs * rs {
+                        *f = V3::zeros();
                         if T::ROTATION {
-                            let al_new = tq * inv_inertia[i];
-                            let (wi, ali, alpi) = (w.at(i), al.at(i), al_prev.at(i));
-                            apply_at(wi, &wpi, ali, alpi, al_new, $init, $beeman, dt);
-                            *wp.at(i) = predict_spin(wi, ali, alpi, dt, $beeman);
+                            unsafe { *tp.at(slot) = V3::zeros() };
+                        }
+                        if T::HISTORY {
+                            unsafe { *sp.at(k) = V3::zeros() };
+                        }
+                        continue;
+                    }
+                    let r = r2.sqrt();
+                    let nrm = d * (1.0 / r);
+                    let mut vc = vi - unsafe { *vp.get(j) };
+                    if T::ROTATION {
+                        vc -= unsafe { *wp.get(i) * ri + *wp.get(j) * radius[j] }.cross(&nrm);
+                    }
+                    let shear = if T::HISTORY {
+                        unsafe { sp.at(k) }
+                    } else {
+                        &mut dummy
+                    };
+                    let (fk, tq) = contact::<T, DAMP, CLAMP>(&c, rs - r, &nrm, &vc, shear, dt);
+                    *f = fk;
+                    f_i += fk;
+                    if T::ROTATION {
+                        unsafe { *tp.at(slot) = tq };
+                        t_i += tq;
+                    }
+                }
+                unsafe {
+                    *fo.at(i) = f_i;
+                    if T::ROTATION {
+                        *to.at(i) = t_i;
+                    }
+                }
+            }
+            // Large bodies against the candidate beads of this chunk: the
+            // force on the bead goes into its own-pair sum, the one on the
+            // large body into the candidate's slot (summed in order later).
+            for lb in 0..lg.len() {
+                let (xb, vb, rb) = (lg.x[lb], lg.vp[lb], lg.radius[lb]);
+                let list = &cand[cand_start[lb]..cand_start[lb + 1]];
+                let first = list.partition_point(|&i| (i as usize) < lo);
+                let last = list.partition_point(|&i| (i as usize) < hi);
+                for m in first..last {
+                    let i = list[m] as usize;
+                    let slot = cand_start[lb] + m;
+                    let d = x[i] - xb;
+                    let r2 = d.norm_squared();
+                    let rs = radius[i] + rb;
+                    if r2 >= rs * rs {
+                        unsafe {
+                            *cf.at(slot) = V3::zeros();
+                            if T::ROTATION {
+                                *ct.at(slot) = V3::zeros();
+                            }
+                            if T::HISTORY {
+                                *lsh.at(lb * n + i) = V3::zeros();
+                            }
+                        }
+                        continue;
+                    }
+                    let r = r2.sqrt();
+                    let nrm = d * (1.0 / r);
+                    let mut vc = unsafe { *vp.get(i) } - vb;
+                    if T::ROTATION {
+                        vc -= (unsafe { *wp.get(i) } * radius[i] + lg.wp[lb] * rb).cross(&nrm);
+                    }
+                    let shear = if T::HISTORY {
+                        unsafe { lsh.at(lb * n + i) }
+                    } else {
+                        &mut dummy
+                    };
+                    let (f, tq) = contact::<T, DAMP, CLAMP>(&cb, rs - r, &nrm, &vc, shear, dt);
+                    unsafe {
+                        *fo.at(i) += f;
+                        *cf.at(slot) = f;
+                        if T::ROTATION {
+                            // n × F_t, like the pair slots; the gather scales by −R_i.
+                            *to.at(i) += tq;
+                            *ct.at(slot) = tq;
                         }
                     }
                 }
-                maxd2
-            },
-            f64::max,
+            }
+        };
+        let gather = |range: Range<usize>| -> f64 {
+            let mut dummy = [V3::zeros(); 5];
+            let mut maxd2 = 0.0f64;
+            for i in range {
+                // Own pairs first (summed in the pair pass), then the
+                // pairs where this bead is second, in ascending pair order.
+                let mut f = unsafe { *fo.get(i) };
+                let rev = nl.rev_start[i] as usize..nl.rev_start[i + 1] as usize;
+                for m in rev.clone() {
+                    f -= unsafe { *fp.get(m) };
+                }
+                let mut tq = V3::zeros();
+                if T::ROTATION {
+                    tq = unsafe { *to.get(i) };
+                    for m in rev {
+                        tq += unsafe { *tp.get(m) };
+                    }
+                    tq *= -radius[i];
+                }
+                let vpi = unsafe { vp.at(i) };
+                let wpi = if T::ROTATION {
+                    unsafe { *wp.at(i) }
+                } else {
+                    V3::zeros()
+                };
+                if walls.any() {
+                    let shear = if T::HISTORY {
+                        unsafe { wsh.at(i) }
+                    } else {
+                        &mut dummy
+                    };
+                    let (fw, tw) = wall_forces::<T, DAMP, CLAMP>(
+                        &walls, &cw, &x[i], vpi, &wpi, radius[i], shear, dt,
+                    );
+                    f += fw;
+                    tq += tw;
+                }
+                let a_new = f * inv_mass[i] + g;
+                unsafe {
+                    let (vi, ai, api) = (v.at(i), a.at(i), a_prev.at(i));
+                    apply_at(vi, vpi, ai, api, a_new, $init, $beeman, dt);
+                    let (xni, vpn) = predict_one(&x[i], vi, ai, api, dt, $beeman);
+                    *xn.at(i) = xni;
+                    *vpi = vpn;
+                    if let Some(r) = x_ref.get(i) {
+                        maxd2 = maxd2.max((xni - r).norm_squared());
+                    }
+                    if T::ROTATION {
+                        let al_new = tq * inv_inertia[i];
+                        let (wi, ali, alpi) = (w.at(i), al.at(i), al_prev.at(i));
+                        apply_at(wi, &wpi, ali, alpi, al_new, $init, $beeman, dt);
+                        *wp.at(i) = predict_spin(wi, ali, alpi, dt, $beeman);
+                    }
+                }
+            }
+            maxd2
+        };
+        schedule::region(
+            &mut $s.claims,
+            &$s.chunks_pair,
+            &$s.chunks_gather,
+            threads,
+            &pair,
+            &gather,
         )
     }};
 }
@@ -398,28 +405,40 @@ pub struct World {
     shear: Vec<V3>,
     wall_shear: Vec<[V3; 5]>,
     large_wall_shear: Vec<[V3; 5]>,
-    cand: Vec<Vec<u32>>,
+    /// Candidate beads of every large body, ascending: large body `b` has
+    /// `cand[cand_start[b]..cand_start[b + 1]]`, with one force (and torque)
+    /// slot each.
+    cand: Vec<u32>,
+    cand_start: Vec<usize>,
+    cand_f: Vec<V3>,
+    cand_t: Vec<V3>,
+    /// Positions of the large bodies when their candidates were drawn.
     cand_ref: Vec<V3>,
-    large_shear: Vec<Vec<V3>>,
+    /// Tangential history of large body `b` with bead `i` at `b * n + i`.
+    large_shear: Vec<V3>,
     large_f: Vec<V3>,
     large_t: Vec<V3>,
-    /// Bead ranges of the parallel passes, one per thread, balanced by the
-    /// pairs each bead handles; recomputed when the lists or the thread count
-    /// change. They change the schedule only, never a result.
-    parts: Vec<usize>,
-    parts_gather: Vec<usize>,
-    parts_key: (u64, usize),
+    /// Chunks of the two parallel passes, balanced by the pairs each bead
+    /// handles; recomputed when the lists or the thread count change. They
+    /// change the schedule only, never a result.
+    chunks_pair: Chunks,
+    chunks_gather: Chunks,
+    chunks_key: (u64, usize),
+    claims: Claims,
 }
 
 impl World {
     /// Assemble a world from a model and bodies. Balls become large bodies.
     pub fn new(model: Model, bodies: &[BodyInit]) -> Self {
         let rot = model.rotation();
-        let beads: Vec<BodyInit> = bodies
+        let mut beads: Vec<BodyInit> = bodies
             .iter()
             .filter(|b| b.material == Material::Bead)
             .cloned()
             .collect();
+        if beads.len() >= SERIAL_BELOW {
+            spatial_order(&mut beads, &model);
+        }
         let large: Vec<BodyInit> = bodies
             .iter()
             .filter(|b| b.material == Material::Ball)
@@ -455,18 +474,22 @@ impl World {
             } else {
                 Vec::new()
             },
-            cand: vec![Vec::new(); nl_],
+            cand: Vec::new(),
+            cand_start: vec![0; nl_ + 1],
+            cand_f: Vec::new(),
+            cand_t: Vec::new(),
             cand_ref: vec![V3::zeros(); nl_],
             large_shear: if rot {
-                vec![vec![V3::zeros(); n]; nl_]
+                vec![V3::zeros(); n * nl_]
             } else {
                 Vec::new()
             },
             large_f: vec![V3::zeros(); nl_],
             large_t: vec![V3::zeros(); nl_],
-            parts: Vec::new(),
-            parts_gather: Vec::new(),
-            parts_key: (u64::MAX, 0),
+            chunks_pair: Chunks::default(),
+            chunks_gather: Chunks::default(),
+            chunks_key: (u64::MAX, 0),
+            claims: Claims::default(),
         };
         w.init_accelerations();
         w
@@ -556,18 +579,15 @@ impl World {
             self.counters.list_builds += 1;
             cand_dirty = true;
         }
-        for b in 0..self.large.len() {
-            if cand_dirty || (self.large.x[b] - self.cand_ref[b]).norm_squared() > half_skin2 {
-                self.build_candidates(b);
-            }
+        let moved = (0..self.large.len())
+            .any(|b| (self.large.x[b] - self.cand_ref[b]).norm_squared() > half_skin2);
+        if !self.large.is_empty() && (cand_dirty || moved) {
+            self.build_candidates();
         }
-        self.balance();
-        self.pair_pass::<T, DAMP, CLAMP>();
+        self.plan_chunks();
+        self.pending_maxd2 = self.region::<T, DAMP, CLAMP>(init, beeman);
         if !self.large.is_empty() {
-            self.large_pass::<T, DAMP, CLAMP>();
-        }
-        self.pending_maxd2 = self.gather_correct::<T, DAMP, CLAMP>(init, beeman);
-        if !self.large.is_empty() {
+            self.large_forces::<T, DAMP, CLAMP>();
             let g = self.model.gravity.unwrap_or_else(V3::zeros);
             let rot = T::ROTATION;
             let b = &mut self.large;
@@ -612,117 +632,127 @@ impl World {
         }
     }
 
-    /// Split the beads into one range per thread for each parallel pass, with
-    /// about equal work: the pair pass costs per listed pair, the gather pass
-    /// mostly per bead (one range split cannot balance both: in a bed the
-    /// lower beads hold most pairs). Serial below `SERIAL_BELOW` beads.
-    fn balance(&mut self) {
-        let n = self.beads.len();
-        let threads = rayon::current_num_threads();
-        let parts = if threads <= 1 || n < SERIAL_BELOW {
+    /// Threads a step may use: the current rayon pool, or one below
+    /// `SERIAL_BELOW` beads.
+    fn threads(&self) -> usize {
+        if self.beads.len() < SERIAL_BELOW {
             1
         } else {
-            threads
-        };
-        let key = (self.nl.builds, parts);
-        if self.parts_key == key {
+            rayon::current_num_threads()
+        }
+    }
+
+    /// Cut the beads into chunks for each parallel pass, with about equal
+    /// work per thread: the pair pass costs per listed pair, the gather pass
+    /// mostly per bead (one cut cannot balance both: in a bed the lower beads
+    /// hold most pairs).
+    fn plan_chunks(&mut self) {
+        let n = self.beads.len();
+        let threads = self.threads();
+        let key = (self.nl.builds, threads);
+        if self.chunks_key == key {
             return;
         }
-        self.parts_key = key;
+        self.chunks_key = key;
         let nl = &self.nl;
         // A touching pair costs about four times a listed one that is apart.
-        split(&mut self.parts, n, parts, |i| {
+        self.chunks_pair.plan(n, threads, |i| {
             (nl.start[i + 1] - nl.start[i] + 3 * nl.touching[i]) as u64 + 1
         });
-        split(&mut self.parts_gather, n, parts, |i| {
+        self.chunks_gather.plan(n, threads, |i| {
             (nl.rev_start[i + 1] - nl.rev_start[i]) as u64 + 6
         });
     }
 
-    fn build_candidates(&mut self, b: usize) {
+    /// Draw the candidate beads of every large body from the grid: those
+    /// within its radius + the largest bead radius + the skin at the last
+    /// list build.
+    fn build_candidates(&mut self) {
         let skin = self.model.skin;
-        let xb = self.large.x[b];
-        let rb = self.large.radius[b];
         let rmax = self.beads.radius.iter().cloned().fold(0.0, f64::max);
-        let reach = V3::repeat(rb + rmax + skin);
-        let (lo, hi) = (xb - reach, xb + reach);
         let x_ref = &self.nl.x_ref;
         let r = &self.beads.radius;
-        let cand = &mut self.cand[b];
-        cand.clear();
-        self.nl.grid.for_each_in_box(&lo, &hi, |j| {
-            let cut = rb + r[j as usize] + skin;
-            if (x_ref[j as usize] - xb).norm_squared() < cut * cut {
-                cand.push(j);
-            }
-        });
-        cand.sort_unstable();
-        self.cand_ref[b] = xb;
+        self.cand.clear();
+        self.cand_start.clear();
+        self.cand_start.push(0);
+        for b in 0..self.large.len() {
+            let xb = self.large.x[b];
+            let rb = self.large.radius[b];
+            let reach = V3::repeat(rb + rmax + skin);
+            let (lo, hi) = (xb - reach, xb + reach);
+            let from = self.cand.len();
+            let cand = &mut self.cand;
+            self.nl.grid.for_each_in_box(&lo, &hi, |j| {
+                let cut = rb + r[j as usize] + skin;
+                if (x_ref[j as usize] - xb).norm_squared() < cut * cut {
+                    cand.push(j);
+                }
+            });
+            cand[from..].sort_unstable();
+            self.cand_start.push(cand.len());
+            self.cand_ref[b] = xb;
+        }
+        self.cand_f.resize(self.cand.len(), V3::zeros());
+        if self.model.rotation() {
+            self.cand_t.resize(self.cand.len(), V3::zeros());
+        }
         self.counters.candidate_builds += 1;
     }
 
-    /// Bead–bead pair forces, one slot per listed pair (SPEC §2).
-    fn pair_pass<T: Tangential, const DAMP: bool, const CLAMP: bool>(&mut self) {
+    /// The parallel part of a step (SPEC §2–3): bead–bead pair forces (one
+    /// slot per listed pair) and large body–bead forces (one slot per
+    /// candidate); then per bead, gather the slots in a fixed order, add walls
+    /// and gravity, correct (or start up) the integrator and predict the next
+    /// step into `xn`/`vp` (fused, so each bead's state is touched once per
+    /// step). Returns the largest squared distance of a prediction from
+    /// `x_ref`.
+    fn region<T: Tangential, const DAMP: bool, const CLAMP: bool>(
+        &mut self,
+        init: bool,
+        beeman: bool,
+    ) -> f64 {
         if self.model.simd {
             // SAFETY: `simd` is set only when the CPU has AVX2 and FMA.
-            unsafe { self.pair_pass_avx2::<T, DAMP, CLAMP>() }
+            unsafe { self.region_avx2::<T, DAMP, CLAMP>(init, beeman) }
         } else {
-            self.pair_pass_base::<T, DAMP, CLAMP>()
+            self.region_base::<T, DAMP, CLAMP>(init, beeman)
         }
     }
 
-    /// The pair pass compiled for AVX2 (same arithmetic, same results: no
+    /// The region compiled for AVX2 (same arithmetic, same results: no
     /// contraction into fused multiply-adds is allowed).
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn pair_pass_avx2<T: Tangential, const DAMP: bool, const CLAMP: bool>(&mut self) {
-        pair_pass_body!(self)
+    unsafe fn region_avx2<T: Tangential, const DAMP: bool, const CLAMP: bool>(
+        &mut self,
+        init: bool,
+        beeman: bool,
+    ) -> f64 {
+        region_body!(self, init, beeman)
     }
 
-    fn pair_pass_base<T: Tangential, const DAMP: bool, const CLAMP: bool>(&mut self) {
-        pair_pass_body!(self)
+    fn region_base<T: Tangential, const DAMP: bool, const CLAMP: bool>(
+        &mut self,
+        init: bool,
+        beeman: bool,
+    ) -> f64 {
+        region_body!(self, init, beeman)
     }
 
-    /// Large bodies against their candidate beads, each other and the walls.
-    fn large_pass<T: Tangential, const DAMP: bool, const CLAMP: bool>(&mut self) {
+    /// The forces on the large bodies: the candidate slots of the region
+    /// summed in order, then each other and the walls.
+    fn large_forces<T: Tangential, const DAMP: bool, const CLAMP: bool>(&mut self) {
         let dt = self.model.dt;
         let c = self.model.ball_bead;
         let nlb = self.large.len();
-        let (bd, lg) = (&self.beads, &self.large);
-        let mut dummy = V3::zeros();
+        let lg = &self.large;
         for b in 0..nlb {
             let (xb, vb, rb) = (lg.x[b], lg.vp[b], lg.radius[b]);
             let mut fb = V3::zeros();
             let mut tb = V3::zeros();
-            for &i in &self.cand[b] {
-                let i = i as usize;
-                let d = bd.x[i] - xb;
-                let r2 = d.norm_squared();
-                let rs = bd.radius[i] + rb;
-                if r2 >= rs * rs {
-                    if T::HISTORY {
-                        self.large_shear[b][i] = V3::zeros();
-                    }
-                    continue;
-                }
-                let r = r2.sqrt();
-                let nrm = d * (1.0 / r);
-                let mut vc = bd.vp[i] - vb;
+            for k in self.cand_start[b]..self.cand_start[b + 1] {
+                fb -= self.cand_f[k];
                 if T::ROTATION {
-                    vc -= (bd.wp[i] * bd.radius[i] + lg.wp[b] * rb).cross(&nrm);
-                }
-                let shear = if T::HISTORY {
-                    &mut self.large_shear[b][i]
-                } else {
-                    &mut dummy
-                };
-                let (f, tq) = contact::<T, DAMP, CLAMP>(&c, rs - r, &nrm, &vc, shear, dt);
-                // Into the bead's own-pair sum: the gather adds it in one read.
-                self.f_own[i] += f;
-                fb -= f;
-                if T::ROTATION {
-                    // n × F_t, like the pair slots; the gather scales by −R_i.
-                    self.t_own[i] += tq;
-                    tb -= tq * rb;
+                    tb -= self.cand_t[k] * rb;
                 }
             }
             // Large–large contacts (ball–bead parameters).
@@ -769,40 +799,6 @@ impl World {
         }
     }
 
-    /// Per bead: gather pair slots in a fixed order, add walls and gravity,
-    /// correct (or start up) the integrator, then predict the next step into
-    /// `xn`/`vp` (fused, so each bead's state is touched once per step).
-    /// Returns the largest squared distance of a prediction from `x_ref`.
-    fn gather_correct<T: Tangential, const DAMP: bool, const CLAMP: bool>(
-        &mut self,
-        init: bool,
-        beeman: bool,
-    ) -> f64 {
-        if self.model.simd {
-            // SAFETY: `simd` is set only when the CPU has AVX2 and FMA.
-            unsafe { self.gather_correct_avx2::<T, DAMP, CLAMP>(init, beeman) }
-        } else {
-            self.gather_correct_base::<T, DAMP, CLAMP>(init, beeman)
-        }
-    }
-
-    #[target_feature(enable = "avx2,fma")]
-    unsafe fn gather_correct_avx2<T: Tangential, const DAMP: bool, const CLAMP: bool>(
-        &mut self,
-        init: bool,
-        beeman: bool,
-    ) -> f64 {
-        gather_correct_body!(self, init, beeman)
-    }
-
-    fn gather_correct_base<T: Tangential, const DAMP: bool, const CLAMP: bool>(
-        &mut self,
-        init: bool,
-        beeman: bool,
-    ) -> f64 {
-        gather_correct_body!(self, init, beeman)
-    }
-
     /// Observables of the current state (SPEC §5), computed serially in a
     /// fixed order. `surface` is the bed surface height for the ball depth.
     pub fn observe(&self, surface: Option<f64>) -> Obs {
@@ -835,7 +831,7 @@ impl World {
         }
         let lg = &self.large;
         for k in 0..lg.len() {
-            for &i in &self.cand[k] {
+            for &i in &self.cand[self.cand_start[k]..self.cand_start[k + 1]] {
                 let i = i as usize;
                 let rs = b.radius[i] + lg.radius[k];
                 let r = (b.x[i] - lg.x[k]).norm();
@@ -924,8 +920,44 @@ impl World {
     }
 }
 
-/// Scenes with fewer beads than this step serially.
+/// Scenes with fewer beads than this step serially, and keep their beads
+/// in the order given.
 const SERIAL_BELOW: usize = 1000;
+
+/// Renumber the beads in space: slabs one cell wide across the widest
+/// horizontal axis, within a slab layers one cell high, within a layer along
+/// the other horizontal axis. Each thread's contiguous share of the beads is
+/// then one block of the bed, so few pairs cross between threads and little
+/// data travels between cores; and the beads touching the floor come in
+/// runs, which the wall test predicts well. Ids are kept; the order depends
+/// on the input alone, never on the thread count.
+fn spatial_order(beads: &mut [BodyInit], model: &Model) {
+    let (mut lo, mut hi) = (V3::repeat(f64::INFINITY), V3::repeat(f64::NEG_INFINITY));
+    let mut rmax = 0.0f64;
+    for b in beads.iter() {
+        lo = lo.inf(&b.pos);
+        hi = hi.sup(&b.pos);
+        rmax = rmax.max(b.radius);
+    }
+    let ext = hi - lo;
+    // The vertical is the axis of gravity when there is gravity.
+    let up = model.gravity.map(|g| g.iamax());
+    let mut axes = [0usize, 1, 2];
+    axes.sort_by(|&a, &b| {
+        (Some(a) == up)
+            .cmp(&(Some(b) == up))
+            .then(ext[b].total_cmp(&ext[a]))
+            .then(a.cmp(&b))
+    });
+    let h = (2.0 * rmax + model.skin).max(1e-12);
+    let cell = |p: &V3, k: usize| ((p[k] - lo[k]) / h).floor() as i64;
+    beads.sort_by(|a, b| {
+        cell(&a.pos, axes[0])
+            .cmp(&cell(&b.pos, axes[0]))
+            .then(cell(&a.pos, axes[2]).cmp(&cell(&b.pos, axes[2])))
+            .then(a.pos[axes[1]].total_cmp(&b.pos[axes[1]]))
+    });
+}
 
 /// Predictor of one body (SPEC §3). Beeman:
 /// r(t+dt) = r + v dt + (2/3 a − 1/6 a_prev) dt², v_p = v + (3/2 a − 1/2 a_prev) dt.
