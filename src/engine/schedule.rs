@@ -3,24 +3,28 @@
 //! barrier between them.
 //!
 //! The beads of each pass are cut into chunks with fixed boundaries. Each
-//! thread owns a territory of contiguous chunks, sized for equal estimated
-//! work and walked from its front; a thread that finishes early takes chunks
-//! from the back of the others' territories, where they are smallest. A chunk
-//! writes only its own beads' slots, so who runs it never changes a result:
-//! the results are the same bits for any thread count and any timing.
+//! worker owns a territory of contiguous chunks and walks it from the front;
+//! a worker that finishes early takes chunks from the back of the others'
+//! territories, where they are smallest. A chunk writes only its own beads'
+//! slots, so who runs it never changes a result: the results are the same
+//! bits for any thread count and any timing.
 //!
 //! Taking work, not waiting for a given thread, is what makes the barrier
-//! safe inside a shared rayon pool: a thread only waits for chunks that a
-//! running thread has claimed and is computing. When all pool threads are
+//! safe inside a shared rayon pool: a worker only waits for chunks that a
+//! running worker has claimed and is computing. When all pool threads are
 //! busy with other runs of a sweep, the calling thread runs every chunk
 //! itself and the region never blocks.
+//!
+//! Every word that workers share sits on its own cache line, and claims
+//! carry the region number instead of being reset, so a worker walking its
+//! own territory touches only lines it already holds.
 
 use std::ops::Range;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicU64, Ordering};
 
 /// Chunks per territory. Sizes halve towards the back of a territory (1/2,
 /// 1/4, …, 1/32, 1/32 of it), so work taken at the end is fine-grained while
-/// a thread claims only a few chunks in all.
+/// a worker claims only a few chunks in all.
 const PER_TERRITORY: usize = 6;
 
 /// Chunk boundaries of one pass: chunk `c` is `bounds[c]..bounds[c + 1]`;
@@ -33,16 +37,13 @@ pub struct Chunks {
 }
 
 impl Chunks {
-    /// Cut `0..n` into `territories` territories of about equal total weight,
-    /// each into chunks of halving weight (one chunk when serial).
+    /// Cut `0..n` into territories of about equal total weight, each into
+    /// chunks of halving weight (one chunk when serial).
     pub fn plan(&mut self, n: usize, territories: usize, weight: impl Fn(usize) -> u64) {
         let territories = territories.max(1);
         let per = if territories == 1 { 1 } else { PER_TERRITORY };
         self.territories = territories;
         self.per = per;
-        self.bounds.clear();
-        self.bounds.push(0);
-        let total: u64 = (0..n).map(&weight).sum();
         // Cumulative weight at which each chunk ends, as a fraction of the total.
         let mut ends = Vec::with_capacity(territories * per);
         for t in 0..territories {
@@ -52,14 +53,13 @@ impl Chunks {
             );
             let mut left = 1.0;
             for k in 0..per {
-                if k + 1 < per {
-                    left *= 0.5;
-                } else {
-                    left = 0.0;
-                }
+                left = if k + 1 < per { left * 0.5 } else { 0.0 };
                 ends.push(a + (b - a) * (1.0 - left));
             }
         }
+        let total: u64 = (0..n).map(&weight).sum();
+        self.bounds.clear();
+        self.bounds.push(0);
         let mut acc = 0u64;
         let mut e = 0;
         for i in 0..n {
@@ -92,71 +92,150 @@ impl Chunks {
     }
 }
 
-/// Claims and the barrier of one region; reset before each region starts.
+/// One cache line (two, against adjacent-line prefetch) per shared word, so
+/// workers never contend on a line they do not both need.
 #[derive(Debug, Default)]
-pub struct Claims {
-    first: Vec<AtomicBool>,
-    second: Vec<AtomicBool>,
-    first_done: AtomicUsize,
+#[repr(align(128))]
+struct Line<T>(T);
+
+/// The claim state of one territory in one region, packed in one word:
+/// region number (48 bits: 2.8e14 steps before it wraps), next chunk from the
+/// front, one past the last unclaimed chunk from the back (8 bits each). A
+/// word from an earlier region reads as "nothing claimed yet", so nothing is
+/// reset between regions.
+fn pack(region: u64, front: u64, back: u64) -> u64 {
+    (region << 16) | (front << 8) | back
 }
 
-impl Claims {
-    fn reset(&mut self, a: usize, b: usize) {
-        for (v, n) in [(&mut self.first, a), (&mut self.second, b)] {
-            if v.len() != n {
-                v.clear();
-                v.resize_with(n, || AtomicBool::new(false));
-            }
-            for c in v.iter_mut() {
-                *c.get_mut() = false;
-            }
+/// Claim one chunk of territory `u` in `region`: from the front (its owner)
+/// or from the back (anyone else). Returns the chunk's index in the territory.
+fn claim(word: &AtomicU64, region: u64, per: u64, front: bool) -> Option<u64> {
+    let mut cur = word.load(Ordering::Relaxed);
+    loop {
+        let (f, b) = if cur >> 16 == region {
+            ((cur >> 8) & 0xff, cur & 0xff)
+        } else {
+            (0, per)
+        };
+        if f >= b {
+            return None;
         }
-        *self.first_done.get_mut() = 0;
+        let (next, got) = if front {
+            (pack(region, f + 1, b), f)
+        } else {
+            (pack(region, f, b - 1), b - 1)
+        };
+        match word.compare_exchange_weak(cur, next, Ordering::Relaxed, Ordering::Relaxed) {
+            Ok(_) => return Some(got),
+            Err(now) => cur = now,
+        }
     }
 }
 
-impl Clone for Claims {
+/// The two passes' chunks, and the claims and barrier of a region.
+#[derive(Debug, Default)]
+pub struct Schedule {
+    pub first: Chunks,
+    pub second: Chunks,
+    /// Claim words, one per territory and pass.
+    claims: [Vec<Line<AtomicU64>>; 2],
+    /// First-pass chunks each worker has completed, ever (the barrier
+    /// counts these).
+    completed: Vec<Line<AtomicU64>>,
+    /// Regions run so far (numbers start at 1).
+    region: u64,
+    /// Plan key (list build, threads) of the current chunks.
+    key: Option<(u64, usize)>,
+}
+
+impl Clone for Schedule {
+    /// A copy starts without a plan (it is re-planned at its first step).
     fn clone(&self) -> Self {
-        Claims::default()
+        Schedule::default()
     }
 }
 
-/// Run one region on up to `threads` threads: `first` on every chunk of
-/// `a`, then (after all of them are done) `second` on every chunk of `b`.
-/// Returns the largest value `second` returned (0 when there is none).
-pub fn region(
-    claims: &mut Claims,
-    a: &Chunks,
-    b: &Chunks,
-    threads: usize,
-    first: &(impl Fn(Range<usize>) + Sync),
-    second: &(impl Fn(Range<usize>) -> f64 + Sync),
-) -> f64 {
-    claims.reset(a.len(), b.len());
-    let claims = &*claims;
-    let territories = a.territories().max(b.territories());
-    let work = |t: usize| -> f64 {
-        take(a, &claims.first, t, |r| {
-            first(r);
-            claims.first_done.fetch_add(1, Ordering::Release);
-            0.0
-        });
-        let mut spins = 0u32;
-        while claims.first_done.load(Ordering::Acquire) < a.len() {
-            spins += 1;
-            if spins < 4096 {
-                std::hint::spin_loop();
-            } else {
-                // Oversubscribed: let the thread computing the chunk run.
-                std::thread::yield_now();
-            }
+impl Schedule {
+    /// Whether the chunks were planned for this key.
+    pub fn planned_for(&self, key: (u64, usize)) -> bool {
+        self.key == Some(key)
+    }
+
+    /// Cut the beads for `threads` workers, with the first and second pass's
+    /// per-bead work estimates.
+    pub fn plan(
+        &mut self,
+        key: (u64, usize),
+        n: usize,
+        threads: usize,
+        w_first: impl Fn(usize) -> u64,
+        w_second: impl Fn(usize) -> u64,
+    ) {
+        let t = threads.max(1);
+        self.first.plan(n, t, w_first);
+        self.second.plan(n, t, w_second);
+        for c in &mut self.claims {
+            c.clear();
+            c.resize_with(t, Default::default);
         }
-        take(b, &claims.second, t, second)
-    };
-    if territories <= 1 || threads <= 1 {
-        work(0)
-    } else {
-        fan(0, territories.min(threads.max(1)), &work)
+        self.completed.clear();
+        self.completed.resize_with(t, Default::default);
+        self.key = Some(key);
+    }
+
+    /// Run one region on up to `threads` threads: `first` on every chunk of
+    /// the first pass, then (after all of them are done) `second` on every
+    /// chunk of the second. Returns the largest value `second` returned
+    /// (0 when there is none).
+    pub fn region(
+        &mut self,
+        threads: usize,
+        first: &(impl Fn(Range<usize>) + Sync),
+        second: &(impl Fn(Range<usize>) -> f64 + Sync),
+    ) -> f64 {
+        self.region += 1;
+        let s = &*self;
+        let nt = s.first.territories().max(1);
+        let region = s.region;
+        // No worker runs now: the counts are stable.
+        let base: u64 = s
+            .completed
+            .iter()
+            .map(|c| c.0.load(Ordering::Relaxed))
+            .sum();
+        let target = base + s.first.len() as u64;
+        let work = |t: usize| -> f64 {
+            let mine = &s.completed[t].0;
+            take(&s.first, &s.claims[0], region, t, |r| {
+                first(r);
+                mine.fetch_add(1, Ordering::Release);
+                0.0
+            });
+            let mut spins = 0u32;
+            loop {
+                let done: u64 = s
+                    .completed
+                    .iter()
+                    .map(|c| c.0.load(Ordering::Acquire))
+                    .sum();
+                if done >= target {
+                    break;
+                }
+                spins += 1;
+                if spins < 4096 {
+                    std::hint::spin_loop();
+                } else {
+                    // Oversubscribed: let the thread computing the chunk run.
+                    std::thread::yield_now();
+                }
+            }
+            take(&s.second, &s.claims[1], region, t, second)
+        };
+        if nt <= 1 || threads <= 1 {
+            work(0)
+        } else {
+            fan(0, nt.min(threads), &work)
+        }
     }
 }
 
@@ -170,24 +249,24 @@ fn fan(lo: usize, hi: usize, work: &(impl Fn(usize) -> f64 + Sync)) -> f64 {
     x.max(y)
 }
 
-/// Claim and run chunks as worker `t`: its own territory front to back, then
-/// the others' from the back. Every chunk is run exactly once in all.
-fn take(chunks: &Chunks, claimed: &[AtomicBool], t: usize, f: impl Fn(Range<usize>) -> f64) -> f64 {
-    let (nt, per) = (chunks.territories, chunks.per);
+/// Claim and run chunks as worker `t`: its own territory from the front,
+/// then the others' from the back. Every chunk is run exactly once in all.
+/// Returns the largest value `f` returned.
+fn take(
+    chunks: &Chunks,
+    claims: &[Line<AtomicU64>],
+    region: u64,
+    t: usize,
+    f: impl Fn(Range<usize>) -> f64,
+) -> f64 {
+    let (nt, per) = (chunks.territories.max(1), chunks.per);
     let mut m = 0.0f64;
-    let mut run = |c: usize| {
-        if !claimed[c].swap(true, Ordering::Relaxed) {
-            m = m.max(f(chunks.range(c)));
-        }
-    };
     let t = t % nt;
-    for c in t * per..(t + 1) * per {
-        run(c);
-    }
-    for k in 1..nt {
+    for k in 0..nt {
         let u = (t + k) % nt;
-        for c in (u * per..(u + 1) * per).rev() {
-            run(c);
+        while let Some(i) = claim(&claims[u].0, region, per as u64, k == 0) {
+            let c = u * per + i as usize;
+            m = m.max(f(chunks.range(c)));
         }
     }
     m
@@ -218,14 +297,51 @@ mod tests {
     }
 
     #[test]
-    fn territories_have_equal_weight_and_halving_chunks() {
+    fn territories_have_equal_weight_and_chunks_halve() {
         let mut c = Chunks::default();
         c.plan(10_000, 2, |_| 1);
-        let size = |k: usize| c.bounds[k + 1] - c.bounds[k];
+        let size = |c: &Chunks, k: usize| c.bounds[k + 1] - c.bounds[k];
         assert_eq!(c.bounds[PER_TERRITORY], 5000);
-        assert_eq!(size(0), 2500);
-        assert_eq!(size(1), 1250);
-        assert!(size(PER_TERRITORY - 1) < 200);
+        assert_eq!(size(&c, 0), 2500);
+        assert_eq!(size(&c, 1), 1250);
+        assert!(size(&c, PER_TERRITORY - 1) < 200);
+        // Weighted: the heavy first half is cut finer.
+        c.plan(10_000, 2, |i| if i < 5000 { 3 } else { 1 });
+        assert_eq!(c.bounds[PER_TERRITORY], 3334);
+    }
+
+    #[test]
+    fn a_lone_worker_runs_every_chunk() {
+        // Worker 1 never gets a thread: worker 0 takes its territory too.
+        let one = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let mut s = Schedule::default();
+        s.plan((0, 2), 1000, 2, |_| 1, |_| 1);
+        let hits = std::sync::atomic::AtomicUsize::new(0);
+        let m = one.install(|| {
+            s.region(
+                2,
+                &|r| {
+                    hits.fetch_add(r.len(), Ordering::Relaxed);
+                },
+                &|r| r.end as f64,
+            )
+        });
+        assert_eq!(hits.load(Ordering::Relaxed), 1000);
+        assert_eq!(m, 1000.0);
+    }
+
+    #[test]
+    fn claims_split_a_territory_between_front_and_back() {
+        let w = AtomicU64::new(0);
+        assert_eq!(claim(&w, 1, 3, true), Some(0));
+        assert_eq!(claim(&w, 1, 3, false), Some(2));
+        assert_eq!(claim(&w, 1, 3, false), Some(1));
+        assert_eq!(claim(&w, 1, 3, true), None);
+        // The next region starts afresh without a reset.
+        assert_eq!(claim(&w, 2, 3, false), Some(2));
     }
 
     #[test]
@@ -235,19 +351,16 @@ mod tests {
             .build()
             .unwrap();
         let n = 5000;
-        let mut a = Chunks::default();
-        let mut b = Chunks::default();
-        a.plan(n, 3, |i| (i % 5) as u64);
-        b.plan(n, 3, |_| 1);
+        use std::sync::atomic::AtomicUsize;
         let hits: Vec<AtomicUsize> = (0..n).map(|_| AtomicUsize::new(0)).collect();
         let seen: Vec<AtomicUsize> = (0..n).map(|_| AtomicUsize::new(0)).collect();
-        let mut claims = Claims::default();
-        for _ in 0..50 {
+        let mut s = Schedule::default();
+        for round in 0..50u64 {
+            if round % 10 == 0 {
+                s.plan((round, 3), n, 3, |i| (i % 5) as u64, |_| 1);
+            }
             let m = pool.install(|| {
-                region(
-                    &mut claims,
-                    &a,
-                    &b,
+                s.region(
                     3,
                     &|r| {
                         for i in r {

@@ -14,7 +14,7 @@ use super::contact::{
 };
 use super::neighbor::VerletList;
 use super::observe::{BallObs, Obs};
-use super::schedule::{self, Chunks, Claims};
+use super::schedule::Schedule;
 use crate::scenario::params::{Material, Params, Scheme, Tangential as TangentialKind};
 
 /// The box walls present in the scene.
@@ -369,14 +369,7 @@ macro_rules! region_body {
             }
             maxd2
         };
-        schedule::region(
-            &mut $s.claims,
-            &$s.chunks_pair,
-            &$s.chunks_gather,
-            threads,
-            &pair,
-            &gather,
-        )
+        $s.sched.region(threads, &pair, &gather)
     }};
 }
 
@@ -419,12 +412,9 @@ pub struct World {
     large_f: Vec<V3>,
     large_t: Vec<V3>,
     /// Chunks of the two parallel passes, balanced by the pairs each bead
-    /// handles; recomputed when the lists or the thread count change. They
+    /// handles; re-planned when the lists or the thread count change. They
     /// change the schedule only, never a result.
-    chunks_pair: Chunks,
-    chunks_gather: Chunks,
-    chunks_key: (u64, usize),
-    claims: Claims,
+    sched: Schedule,
 }
 
 impl World {
@@ -486,10 +476,7 @@ impl World {
             },
             large_f: vec![V3::zeros(); nl_],
             large_t: vec![V3::zeros(); nl_],
-            chunks_pair: Chunks::default(),
-            chunks_gather: Chunks::default(),
-            chunks_key: (u64::MAX, 0),
-            claims: Claims::default(),
+            sched: Schedule::default(),
         };
         w.init_accelerations();
         w
@@ -650,18 +637,18 @@ impl World {
         let n = self.beads.len();
         let threads = self.threads();
         let key = (self.nl.builds, threads);
-        if self.chunks_key == key {
+        if self.sched.planned_for(key) {
             return;
         }
-        self.chunks_key = key;
         let nl = &self.nl;
         // A touching pair costs about four times a listed one that is apart.
-        self.chunks_pair.plan(n, threads, |i| {
-            (nl.start[i + 1] - nl.start[i] + 3 * nl.touching[i]) as u64 + 1
-        });
-        self.chunks_gather.plan(n, threads, |i| {
-            (nl.rev_start[i + 1] - nl.rev_start[i]) as u64 + 6
-        });
+        self.sched.plan(
+            key,
+            n,
+            threads,
+            |i| (nl.start[i + 1] - nl.start[i] + 3 * nl.touching[i]) as u64 + 1,
+            |i| (nl.rev_start[i + 1] - nl.rev_start[i]) as u64 + 6,
+        );
     }
 
     /// Draw the candidate beads of every large body from the grid: those
