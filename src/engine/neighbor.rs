@@ -198,9 +198,11 @@ impl VerletList {
                                 grid.cell_start[cell] as usize,
                                 grid.cell_start[cell + 1] as usize,
                             );
-                            for &j in &grid.items[s..e] {
+                            // Each cell lists its bodies ascending: only
+                            // the tail past i can pair with it (half list).
+                            for &j in grid.items[s..e].iter().rev() {
                                 if (j as usize) <= i {
-                                    continue;
+                                    break;
                                 }
                                 let rs = ri + r[j as usize];
                                 let cut = rs + skin;
