@@ -23,9 +23,10 @@ use std::ops::Range;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 /// Chunks per territory. Sizes halve towards the back of a territory (1/2,
-/// 1/4, …, 1/32, 1/32 of it), so work taken at the end is fine-grained while
-/// a worker claims only a few chunks in all.
-const PER_TERRITORY: usize = 6;
+/// 1/4, 1/4 of it): a worker claims only a few chunks, and what others take
+/// is the end of it. (3 measured best of 1, 2, 3, 4, 6 and 10 chunks; the
+/// differences are within 2%.)
+const PER_TERRITORY: usize = 3;
 
 /// Chunk boundaries of one pass: chunk `c` is `bounds[c]..bounds[c + 1]`;
 /// territory `t` is chunks `t * per .. (t + 1) * per`.
@@ -302,9 +303,11 @@ mod tests {
         c.plan(10_000, 2, |_| 1);
         let size = |c: &Chunks, k: usize| c.bounds[k + 1] - c.bounds[k];
         assert_eq!(c.bounds[PER_TERRITORY], 5000);
-        assert_eq!(size(&c, 0), 2500);
-        assert_eq!(size(&c, 1), 1250);
-        assert!(size(&c, PER_TERRITORY - 1) < 200);
+        // 1/2, 1/4, …, and the last two chunks equal.
+        for k in 0..PER_TERRITORY - 1 {
+            assert_eq!(size(&c, k), 5000 >> (k + 1), "{:?}", c.bounds);
+        }
+        assert_eq!(size(&c, PER_TERRITORY - 1), size(&c, PER_TERRITORY - 2));
         // Weighted: the heavy first half is cut finer.
         c.plan(10_000, 2, |i| if i < 5000 { 3 } else { 1 });
         assert_eq!(c.bounds[PER_TERRITORY], 3334);
