@@ -530,6 +530,27 @@ pub fn expand(sc: &Scenario) -> Result<Plan, ScenarioError> {
         text: &sc.text,
         root: DeTable::parse(&sc.text).ok().map(|s| s.into_inner()),
     };
+    // A base value given on the command line or in the environment for a
+    // key the sweep varies would be silently replaced by the axis values.
+    for key in axes.iter().flat_map(|a| &a.keys) {
+        if let Some((origin, raw)) = sc.overrides.get(key) {
+            let place = if origin == "--set" {
+                format!("--set {key}")
+            } else {
+                origin.clone()
+            };
+            return Err(ScenarioError::Invalid {
+                place,
+                key: key.clone(),
+                value: raw.clone(),
+                why: format!(
+                    "{key} is a sweep axis ({}), so every run takes the axis values; \
+                     drop the override or change the axis in the file",
+                    ctx.place(key)
+                ),
+            });
+        }
+    }
     // Cartesian product, the first axis slowest.
     let mut points: Vec<Vec<(String, J)>> = vec![Vec::new()];
     for a in &axes {

@@ -290,6 +290,46 @@ fn config_errors_exit_2_and_write_nothing() {
     assert!(!root.exists());
 }
 
+#[test]
+fn overriding_a_sweep_axis_is_refused_with_its_place() {
+    let d = tmp("axis-set");
+    let f = d.join("ax.toml");
+    std::fs::write(
+        &f,
+        "name = 'ax'\n[bead]\ngamma = 120.0\n[sweep]\n\"bead.gamma\" = [100.0, 200.0]\n",
+    )
+    .unwrap();
+    let root = d.join("reports");
+    let run = |args: &[&str], env: &[(&str, &str)]| {
+        let mut c = bin();
+        c.arg("sweep").arg(&f).arg("--root").arg(&root).args(args);
+        for (k, v) in env {
+            c.env(k, v);
+        }
+        c.output().unwrap()
+    };
+    // Even at the default value: the axis would silently win.
+    for (args, env, layer) in [
+        (vec!["--set", "bead.gamma=100"], vec![], "--set bead.gamma"),
+        (
+            vec![],
+            vec![("CANNONBALL_BEAD__GAMMA", "150")],
+            "CANNONBALL_BEAD__GAMMA",
+        ),
+    ] {
+        let o = run(&args, &env);
+        assert_eq!(o.status.code(), Some(2));
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            e.contains(layer) && e.contains("sweep axis") && e.contains("ax.toml:5:"),
+            "{e}"
+        );
+        assert!(!root.exists());
+    }
+    // Other keys still layer over the file.
+    assert_eq!(dry_ids(&f, &["--set", "bead.mu=0.4"], &[]).len(), 2);
+}
+
 fn ids_of_plan(dir: &Path) -> Vec<String> {
     let t = std::fs::read_to_string(dir.join("plan.csv")).unwrap();
     t.lines()

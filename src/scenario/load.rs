@@ -27,6 +27,10 @@ pub struct Scenario {
     pub sweep: Option<toml::Table>,
     /// Where each non-default value came from: dotted key → "file", "--set", "env CANNONBALL_…".
     pub provenance: BTreeMap<String, String>,
+    /// Every key given on the command line or in the environment, whatever
+    /// its value: dotted key → ("--set" or "env CANNONBALL_…", the value as
+    /// written), from the layer that won.
+    pub overrides: BTreeMap<String, (String, String)>,
 }
 
 /// An error in a scenario, with its place.
@@ -220,9 +224,12 @@ pub fn load_str(text: &str, path: &Path, sets: &[String]) -> Result<Scenario, Sc
         .merge(Serialized::defaults(Params::default()))
         .merge(Serialized::defaults(file_params).profile(figment::Profile::Default));
     let mut set_keys = Vec::new();
+    let mut overrides = BTreeMap::new();
     for s in sets {
         let (k, v) = split_set(s)?;
         fig = fig.merge(Serialized::default(&k, v));
+        let raw = s.split_once('=').map_or("", |x| x.1).trim().to_string();
+        overrides.insert(k.clone(), ("--set".to_string(), raw));
         set_keys.push(k);
     }
     fig = fig.merge(Env::prefixed("CANNONBALL_").split("__"));
@@ -267,6 +274,10 @@ pub fn load_str(text: &str, path: &Path, sets: &[String]) -> Result<Scenario, Sc
                 .map(|r| (r.to_lowercase().replace("__", "."), k.clone()))
         })
         .collect();
+    for (k, var) in &env_prefix_keys {
+        let raw = std::env::var(var).unwrap_or_default();
+        overrides.insert(k.clone(), (format!("env {var}"), raw));
+    }
     for (k, v) in &resolved {
         if defaults.get(k) == Some(v) {
             continue;
@@ -307,6 +318,7 @@ pub fn load_str(text: &str, path: &Path, sets: &[String]) -> Result<Scenario, Sc
         repetitions,
         sweep,
         provenance,
+        overrides,
     })
 }
 
