@@ -172,6 +172,10 @@ fn run_into(
             BedSource::Compute => crate::plan::bed_key(p),
         },
         bed_cached: matches!(source, BedSource::Cached(..)),
+        settle_wall_time_s: match source {
+            BedSource::Cached(b, _) => Some(b.wall_time_s),
+            BedSource::Compute => None,
+        },
     };
     match result {
         Err(e) => {
@@ -374,6 +378,9 @@ struct BedOutcome {
     /// Exact text of `outcome.time` (JSON floats are not trusted to round-trip).
     time: Option<String>,
     particle_steps: u64,
+    /// Wall time of the settle that made the bed [s] (absent in older caches).
+    #[serde(default)]
+    wall_time_s: f64,
 }
 
 /// Read a settled bed from the cache folder `dir` (`None` when absent).
@@ -397,6 +404,7 @@ pub fn read_bed_cache(dir: &Path) -> Result<Option<PreparedBed>, ExecError> {
         samples: decode_samples(&read("settle.txt")?, &dir.join("settle.txt"))?,
         outcome,
         particle_steps: o.particle_steps,
+        wall_time_s: o.wall_time_s,
     }))
 }
 
@@ -411,6 +419,7 @@ pub fn write_bed_cache(dir: &Path, p: &Params, b: &PreparedBed) -> Result<(), Ex
         outcome: b.outcome.clone(),
         time: b.outcome.as_ref().map(|o| format!("{:?}", o.time)),
         particle_steps: b.particle_steps,
+        wall_time_s: b.wall_time_s,
     };
     let res = (|| -> Result<(), ExecError> {
         store::write_atomic(&w.path("bed.txt"), encode_bodies(&b.bodies).as_bytes())?;

@@ -390,6 +390,7 @@ fn bed_cache_hits_misses_and_matches_a_fresh_run() {
         let fresh = d.join(format!("fresh-{}", r.run_id));
         let m = exec::run_to_dir(&r.params, &fresh, &mut |_, _| {}).unwrap();
         assert!(!m.bed_cached);
+        assert_eq!(m.settle_wall_time_s, None);
         let a = store::read_parquet(&fresh.join("series.parquet")).unwrap();
         let b = store::read_parquet(&d.join("cache/runs").join(&r.run_id).join("series.parquet"))
             .unwrap();
@@ -401,6 +402,8 @@ fn bed_cache_hits_misses_and_matches_a_fresh_run() {
         )
         .unwrap();
         assert!(mb.bed_cached);
+        // The shared bed's settle time is kept apart from the shot's.
+        assert!(mb.settle_wall_time_s.is_some_and(|s| s > 0.0), "{mb:?}");
         assert_eq!(mb.status, m.status);
         assert_eq!(mb.shot, m.shot);
         assert_eq!(mb.settle, m.settle);

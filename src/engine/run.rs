@@ -252,10 +252,13 @@ pub struct PreparedBed {
     pub samples: Vec<Sample>,
     pub outcome: Option<PhaseOutcome>,
     pub particle_steps: u64,
+    /// Wall-clock time the settle took [s] (0 when it did not run).
+    pub wall_time_s: f64,
 }
 
 /// Phase 1: settle the bed of `p` (SPEC §4).
 pub fn settle_phase(p: &Params, bodies: Vec<BodyInit>, sink: &mut dyn Sink) -> PreparedBed {
+    let t0 = std::time::Instant::now();
     let model = Model::from_params(p);
     let beads = bodies
         .iter()
@@ -267,6 +270,7 @@ pub fn settle_phase(p: &Params, bodies: Vec<BodyInit>, sink: &mut dyn Sink) -> P
             samples: Vec::new(),
             outcome: None,
             particle_steps: 0,
+            wall_time_s: 0.0,
         };
     }
     let mut w = World::new(model, &bodies);
@@ -296,6 +300,7 @@ pub fn settle_phase(p: &Params, bodies: Vec<BodyInit>, sink: &mut dyn Sink) -> P
         samples: tee.kept,
         particle_steps: out.steps * w.len() as u64,
         outcome: Some(out),
+        wall_time_s: t0.elapsed().as_secs_f64(),
     }
 }
 

@@ -102,6 +102,10 @@ pub struct Meta {
     pub bed_key: Option<String>,
     #[serde(default)]
     pub bed_cached: bool,
+    /// When the bed came from a sweep's shared bed: the wall time of the
+    /// settle that made it [s], which `wall_time_s` (the shot only) excludes.
+    #[serde(default)]
+    pub settle_wall_time_s: Option<f64>,
 }
 
 /// Canonical JSON text: object keys sorted, floats in shortest round-trip form.
