@@ -330,6 +330,32 @@ fn overriding_a_sweep_axis_is_refused_with_its_place() {
     assert_eq!(dry_ids(&f, &["--set", "bead.mu=0.4"], &[]).len(), 2);
 }
 
+#[test]
+fn zipped_axes_make_one_summary_with_every_pair_labelled() {
+    let d = tmp("zip-report");
+    let text = tiny(
+        "zr",
+        "[[sweep.zip]]\n\"bed.d_lo\" = [0.008, 0.01, 0.009]\n\"bed.d_hi\" = [0.016, 0.016, 0.012]\n",
+    )
+    // Stop each phase at its min_time: the runs end `done`.
+    .replace("[settle]\n", "[settle]\nke_threshold = 1e3\ndelta_threshold = 1e3\n")
+    .replace("[stop]\n", "[stop]\nke_threshold = 1e3\ndelta_threshold = 1e3\n");
+    let p = expand(&sc(&text).unwrap()).unwrap();
+    let sum = exec::sweep(&p, &d, &SweepOpts::default()).unwrap();
+    assert_eq!(sum.by_status.get("done"), Some(&3), "{sum:?}");
+    cannonball::report::build_report(&d.join("zr")).unwrap();
+    let fig = d.join("zr/fig");
+    // The zipped keys advance together: one panel, not one per d_hi value.
+    assert!(fig.join("sum_ke_g0.svg").exists());
+    assert!(!fig.join("sum_ke_g1.svg").exists());
+    let svg = std::fs::read_to_string(fig.join("sum_ke_g0.svg")).unwrap();
+    // d_hi repeats (0.016 twice): the points are categories, each pair labelled.
+    for pair in ["0.016 / 0.008", "0.016 / 0.01", "0.012 / 0.009"] {
+        assert_eq!(svg.matches(pair).count(), 1, "{pair} in\n{svg}");
+    }
+    assert!(svg.contains("bed.d_hi / bed.d_lo [m]"));
+}
+
 fn ids_of_plan(dir: &Path) -> Vec<String> {
     let t = std::fs::read_to_string(dir.join("plan.csv")).unwrap();
     t.lines()

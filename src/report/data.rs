@@ -38,6 +38,8 @@ pub const METRICS: [&str; 7] = [
 pub struct Axis {
     pub key: String,
     pub values: Vec<Value>,
+    /// The keys zipped with this one (itself included); empty when alone.
+    pub zip_group: Vec<String>,
 }
 
 /// The contents of `sweep.json`, with defaults for missing fields.
@@ -178,6 +180,16 @@ pub fn read_sweep_info(dir: &Path) -> SweepInfo {
                         .get("values")
                         .and_then(Value::as_array)
                         .cloned()
+                        .unwrap_or_default(),
+                    zip_group: x
+                        .get("zip_group")
+                        .and_then(Value::as_array)
+                        .map(|g| {
+                            g.iter()
+                                .filter_map(Value::as_str)
+                                .map(String::from)
+                                .collect()
+                        })
                         .unwrap_or_default(),
                 })
                 .collect()

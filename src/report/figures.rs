@@ -5,6 +5,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::ReportError;
 use super::data::{Aggregates, Band, Point, SweepData, value_text};
@@ -123,14 +124,16 @@ fn band_chart(
             .x_label_area_size(42)
             .y_label_area_size(72)
             .build_cartesian_2d(0.0..t_max.max(1e-9), ylo..yhi)?;
-        let fmt = |v: &f64| format!("1e{:.0}", v);
+        let fmt = |v: &f64| log_label(*v);
         let mut mesh = ch.configure_mesh();
         mesh.x_desc("time [s]")
             .y_desc(y_desc)
             .light_line_style(WHITE.mix(0.0));
         if log_y {
-            mesh.y_label_formatter(&fmt)
-                .y_labels((yhi - ylo) as usize + 1);
+            // Decades, and when the axis spans few of them, ticks between.
+            let decades = (yhi - ylo).round() as usize;
+            let per = if decades <= 3 { 4 } else { 1 };
+            mesh.y_label_formatter(&fmt).y_labels(decades * per + 1);
         }
         mesh.draw()?;
         for (label, c, b) in curves {
@@ -162,6 +165,16 @@ fn band_chart(
         root.present()?;
     }
     Ok(s)
+}
+
+/// The label of a log10 tick at `v`: `1e{k}` on a decade, else the value
+/// itself to two digits (never a decade label on a tick between decades).
+fn log_label(v: f64) -> String {
+    if (v - v.round()).abs() < 1e-9 {
+        format!("1e{}", v.round() as i64)
+    } else {
+        format!("{:.1e}", 10f64.powf(v))
+    }
 }
 
 /// An axis name with its SI unit, from the parameter's last path segment.
@@ -219,23 +232,26 @@ fn errorbar_chart(
             .x_label_area_size(42)
             .y_label_area_size(72)
             .build_cartesian_2d(xlo..xhi, ylo..yhi)?;
-        let labels: Vec<(f64, String)> = xlabels.map(|l| l.to_vec()).unwrap_or_default();
-        let fmt = move |v: &f64| {
-            labels
-                .iter()
-                .find(|(x, _)| (x - v).abs() < 1e-6)
-                .map(|(_, l)| l.clone())
-                .unwrap_or_default()
-        };
         let mut mesh = ch.configure_mesh();
         mesh.x_desc(x_desc)
             .y_desc(y_desc)
             .light_line_style(WHITE.mix(0.0));
-        if let Some(l) = xlabels {
-            mesh.x_label_formatter(&fmt)
-                .x_labels(l.len().max(2) * 4 + 1);
+        if xlabels.is_some() {
+            // Categories get their own tick and label each, below.
+            mesh.x_labels(0);
         }
         mesh.draw()?;
+        // Every category labelled at its own position (the mesh's "nice"
+        // ticks would miss some of them).
+        for (x, label) in xlabels.unwrap_or_default() {
+            let (px, py) = ch.backend_coord(&(*x, ylo));
+            root.draw(&PathElement::new(vec![(px, py), (px, py + 5)], BLACK))?;
+            root.draw(&Text::new(
+                label.clone(),
+                (px, py + 8),
+                TextStyle::from((FONT, 13).into_font()).pos(Pos::new(HPos::Center, VPos::Top)),
+            ))?;
+        }
         let cap = (xhi - xlo) * 0.01;
         for (label, c, pts) in series {
             let c = *c;
@@ -446,20 +462,69 @@ fn side_view(title: &str, bed: &Path, fin: &Path, side: Option<f64>) -> Result<O
     Ok(Some(s))
 }
 
-/// x positions of points against the first axis column: numbers when every
-/// value parses, else evenly spaced categories.
-fn x_positions(points: &[&Point]) -> (Vec<f64>, Option<Vec<(f64, String)>>) {
+/// The keys the summaries put on the x axis: the first axis column, with
+/// the keys zipped with it (they advance together: one x value per point).
+pub fn x_group(d: &SweepData) -> Vec<String> {
+    let Some(first) = d.axis_columns.first() else {
+        return Vec::new();
+    };
+    let zipped = d
+        .info
+        .axes
+        .iter()
+        .find(|a| &a.key == first)
+        .map(|a| a.zip_group.clone())
+        .unwrap_or_default();
+    d.axis_columns
+        .iter()
+        .filter(|c| *c == first || zipped.contains(c))
+        .cloned()
+        .collect()
+}
+
+/// The x-axis name of `group`: the keys, and their unit when they share one.
+fn x_desc(group: &[String]) -> String {
+    match group {
+        [] => "point".to_string(),
+        [k] => with_unit(k),
+        _ => {
+            let unit = |k: &String| with_unit(k).trim_start_matches(k.as_str()).to_string();
+            let u = unit(&group[0]);
+            if group.iter().all(|k| unit(k) == u) {
+                format!("{}{u}", group.join(" / "))
+            } else {
+                group
+                    .iter()
+                    .map(|k| with_unit(k))
+                    .collect::<Vec<_>>()
+                    .join(" / ")
+            }
+        }
+    }
+}
+
+/// x positions of points against the x group: numbers when it is one key
+/// and every value parses, else evenly spaced categories (zipped keys are
+/// labelled with all their values, e.g. `0.015 / 0.03`).
+fn x_positions(points: &[&Point], group: &[String]) -> (Vec<f64>, Option<Vec<(f64, String)>>) {
     let vals: Vec<String> = points
         .iter()
         .map(|p| {
-            p.axis_values
-                .first()
-                .map(|a| a.1.clone())
-                .unwrap_or_else(|| p.point.to_string())
+            let v: Vec<&str> = p
+                .axis_values
+                .iter()
+                .filter(|(k, _)| group.contains(k))
+                .map(|(_, v)| v.as_str())
+                .collect();
+            if v.is_empty() {
+                p.point.to_string()
+            } else {
+                v.join(" / ")
+            }
         })
         .collect();
     let nums: Vec<Option<f64>> = vals.iter().map(|v| v.parse::<f64>().ok()).collect();
-    if !vals.is_empty() && nums.iter().all(Option::is_some) {
+    if group.len() <= 1 && !vals.is_empty() && nums.iter().all(Option::is_some) {
         (nums.into_iter().map(Option::unwrap).collect(), None)
     } else {
         let xs: Vec<f64> = (0..vals.len()).map(|i| i as f64).collect();
@@ -470,12 +535,13 @@ fn x_positions(points: &[&Point]) -> (Vec<f64>, Option<Vec<(f64, String)>>) {
 
 /// Panels: the points grouped by the values of the axes after the first.
 pub fn panels(d: &SweepData) -> Vec<(String, Vec<&Point>)> {
+    let x = x_group(d);
     let keys: Vec<&str> = d.info.axes.iter().skip(1).map(|a| a.key.as_str()).collect();
     let cols: Vec<usize> = d
         .axis_columns
         .iter()
         .enumerate()
-        .filter(|(_, c)| keys.contains(&c.as_str()))
+        .filter(|(_, c)| keys.contains(&c.as_str()) && !x.contains(c))
         .map(|(i, _)| i)
         .filter(|&i| i > 0)
         .collect();
@@ -543,11 +609,12 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
             .unwrap_or(0) as usize
     };
     let stat = |n: usize| format!("mean ± 1 sample std (ddof = 1) over N = {n} repetitions");
-    let x_key = d
-        .axis_columns
-        .first()
-        .cloned()
-        .unwrap_or_else(|| "point".to_string());
+    let x_keys = x_group(d);
+    let x_key = if x_keys.is_empty() {
+        "point".to_string()
+    } else {
+        x_keys.join(" / ")
+    };
 
     // Per point: kinetic energy and ball speed with bands.
     for p in &d.points {
@@ -679,7 +746,7 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
                 &title,
             )?;
         }
-        let (xs, xl) = x_positions(&pts);
+        let (xs, xl) = x_positions(&pts, &x_keys);
         for (metric, short, ylab, what, mirror) in [
             (
                 "mean_kinetic_energy",
@@ -731,7 +798,7 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
             } else {
                 errorbar_chart(
                     &title,
-                    &with_unit(&x_key),
+                    &x_desc(&x_keys),
                     ylab,
                     &[(String::new(), color(0), pts_e)],
                     xl.as_deref(),
@@ -827,3 +894,33 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
 }
 
 const SAMPLE: f64 = super::data::SAMPLE_DT;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn log_ticks_are_labelled_with_their_own_value() {
+        assert_eq!(log_label(-3.0), "1e-3");
+        assert_eq!(log_label(2.0), "1e2");
+        assert_eq!(log_label(-2.5), "3.2e-3");
+        assert_eq!(log_label(std::f64::consts::LOG10_2), "2.0e0");
+    }
+
+    #[test]
+    fn every_category_is_labelled() {
+        let cats: Vec<(f64, String)> = (0..7).map(|i| (i as f64, format!("cat-{i}"))).collect();
+        let pts: Vec<(f64, f64, f64)> = (0..7).map(|i| (i as f64, 1.0 + i as f64, 0.1)).collect();
+        let svg = errorbar_chart(
+            "t",
+            "range",
+            "y [-]",
+            &[(String::new(), color(0), pts)],
+            Some(&cats),
+        )
+        .unwrap();
+        for (_, c) in &cats {
+            assert_eq!(svg.matches(c.as_str()).count(), 1, "{c}");
+        }
+    }
+}
