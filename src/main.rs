@@ -916,6 +916,11 @@ fn task(
             return ExitCode::from(2);
         }
     };
+    // SIGUSR1 (Slurm's --signal before the time limit) and SIGTERM
+    // (preemption, scancel): a run with checkpoints writes one and stops.
+    if let Err(e) = exec::checkpoint::stop_on_signals() {
+        eprintln!("warning: cannot handle SIGUSR1/SIGTERM ({e}): no checkpoint on a signal");
+    }
     let n = exec::task_threads(threads);
     let _ = rayon::ThreadPoolBuilder::new()
         .num_threads(n)

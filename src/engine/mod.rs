@@ -16,15 +16,17 @@ pub mod preflight;
 pub mod probe;
 pub mod run;
 pub mod schedule;
+pub mod snapshot;
 pub mod walls;
 pub mod world;
 
 pub use bodies::{Bodies, BodyInit};
 pub use observe::{Obs, Phase, Sample};
 pub use run::{
-    EngineError, PhaseOutcome, RunOutcome, Sink, StopReason, prepare_bed, settle_phase, shoot,
-    shot_phase, simulate,
+    EngineError, PhaseOutcome, RunOutcome, Sink, StopReason, prepare_bed, resume, settle_phase,
+    shoot, shot_phase, simulate,
 };
+pub use snapshot::{Snapshot, SnapshotError};
 pub use world::World;
 
 /// The vector type of the engine.

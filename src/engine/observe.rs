@@ -18,7 +18,7 @@ impl Phase {
 }
 
 /// Ball observables; present only when the scene has a ball.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct BallObs {
     /// |v| [m/s].
     pub speed: f64,
@@ -29,7 +29,7 @@ pub struct BallObs {
 }
 
 /// The observables of one state.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Obs {
     /// Time of the state since the phase started [s].
     pub t: f64,
@@ -62,7 +62,7 @@ impl Obs {
 }
 
 /// One row of a run's series.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Sample {
     pub phase: Phase,
     pub obs: Obs,

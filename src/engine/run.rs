@@ -5,6 +5,7 @@ use super::V3;
 use super::bodies::BodyInit;
 use super::generate::{BedError, generate_bed};
 use super::observe::{Obs, Phase, Sample};
+use super::snapshot::{Cursor, ShotStart, Snapshot, SnapshotError};
 use super::world::{Model, World};
 use crate::scenario::params::{Material, Params};
 
@@ -72,7 +73,7 @@ pub struct PhaseOutcome {
 /// (kinetic + potential + elastic) has risen above its start: dissipation
 /// only ever lowers it, so a gain is energy the integration has made from
 /// nothing, whatever the dissipation's quadrature. A blow-up drives it up.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize)]
 pub struct EnergyBook {
     e0: f64,
     pe0: f64,
@@ -165,6 +166,8 @@ pub enum EngineError {
     Bed(#[from] BedError),
     #[error("the scene has no bodies")]
     Empty,
+    #[error(transparent)]
+    Snapshot(#[from] SnapshotError),
 }
 
 /// Where a run reports what it sees. Every method has a default that ignores it.
@@ -174,6 +177,17 @@ pub trait Sink {
     fn frame(&mut self, _phase: Phase, _w: &World) {}
     /// Called at every stop-rule check.
     fn progress(&mut self, _phase: Phase, _t: f64) {}
+    /// Whether this sink keeps checkpoints. Asked once per phase: when
+    /// false (the default), the step loop never asks anything more.
+    fn checkpoints(&self) -> bool {
+        false
+    }
+    /// Asked after every step when [`Sink::checkpoints`]: take one now?
+    fn checkpoint_due(&mut self) -> bool {
+        false
+    }
+    /// A snapshot to keep: the run continues from it with [`resume`].
+    fn checkpoint(&mut self, _snap: &Snapshot) {}
 }
 
 /// A sink that keeps samples in memory.
@@ -219,7 +233,10 @@ impl Rules {
     }
 }
 
-/// Run `w` until a stop rule fires.
+/// Run `w` until a stop rule fires; from `resume` (a snapshot's cursor,
+/// with `w` restored from the same snapshot) instead of the phase's start
+/// when given. `shot` is what a shot started from, for its snapshots.
+#[allow(clippy::too_many_arguments)]
 fn run_phase(
     w: &mut World,
     p: &Params,
@@ -227,19 +244,27 @@ fn run_phase(
     rules: Rules,
     surface: Option<f64>,
     sink: &mut dyn Sink,
+    resume: Option<Cursor>,
+    shot: Option<&ShotStart>,
 ) -> PhaseOutcome {
     let dt = w.model.dt;
     let sample_every = steps_for(p.output.sample_every, dt);
     let frame_every = p.output.trajectory_every.map(|t| steps_for(t, dt));
     let max_steps = (rules.max_time / dt).round() as u64;
-    let mut first = w.observe(surface);
-    let mut book = EnergyBook::new(&first);
-    book.note(&mut first);
-    sink.sample(&Sample { phase, obs: first });
-    if frame_every.is_some() {
-        sink.frame(phase, w);
-    }
-    let mut ke_prev = first.kinetic_energy;
+    let (mut book, mut ke_prev) = match resume {
+        Some(c) => (c.book, c.ke_prev),
+        None => {
+            let mut first = w.observe(surface);
+            let mut book = EnergyBook::new(&first);
+            book.note(&mut first);
+            sink.sample(&Sample { phase, obs: first });
+            if frame_every.is_some() {
+                sink.frame(phase, w);
+            }
+            (book, first.kinetic_energy)
+        }
+    };
+    let checkpoints = sink.checkpoints();
     let end = |w: &World, book: &EnergyBook, reason, detail: String| PhaseOutcome {
         phase,
         reason,
@@ -339,6 +364,14 @@ fn run_phase(
                 );
             }
         }
+        if checkpoints && sink.checkpoint_due() {
+            sink.checkpoint(&Snapshot {
+                phase,
+                world: w.snapshot(),
+                cursor: Cursor { ke_prev, book },
+                shot: shot.cloned(),
+            });
+        }
     }
 }
 
@@ -418,6 +451,8 @@ pub fn settle_phase(p: &Params, bodies: Vec<BodyInit>, sink: &mut dyn Sink) -> P
         ),
         None,
         &mut tee,
+        None,
+        None,
     );
     let mut all = w.beads.to_init(Material::Bead);
     all.extend(w.large.to_init(Material::Ball));
@@ -445,6 +480,15 @@ impl Sink for Tee<'_> {
     }
     fn progress(&mut self, phase: Phase, t: f64) {
         self.inner.progress(phase, t);
+    }
+    fn checkpoints(&self) -> bool {
+        self.inner.checkpoints()
+    }
+    fn checkpoint_due(&mut self) -> bool {
+        self.inner.checkpoint_due()
+    }
+    fn checkpoint(&mut self, snap: &Snapshot) {
+        self.inner.checkpoint(snap);
     }
 }
 
@@ -489,22 +533,108 @@ pub fn shot_phase(p: &Params, bed: &PreparedBed, sink: &mut dyn Sink) -> (PhaseO
         let id = bed.bodies.iter().map(|b| b.id).max().unwrap_or(0) + 1;
         w.add_large(ball_body(p, tops.map(|t| t.0), id));
     }
-    let s = &p.stop;
+    let surface = tops.map(|t| t.1);
+    let start = sink.checkpoints().then(|| ShotStart::of(bed, surface));
     let out = run_phase(
         &mut w,
         p,
         Phase::Shot,
-        Rules::of(
-            s.min_time,
-            s.max_time,
-            s.ke_threshold,
-            s.delta_threshold,
-            s.window_steps,
-        ),
-        tops.map(|t| t.1),
+        shot_rules(p),
+        surface,
         sink,
+        None,
+        start.as_ref(),
     );
     (out, w)
+}
+
+fn shot_rules(p: &Params) -> Rules {
+    let s = &p.stop;
+    Rules::of(
+        s.min_time,
+        s.max_time,
+        s.ke_threshold,
+        s.delta_threshold,
+        s.window_steps,
+    )
+}
+
+fn settle_rules(p: &Params) -> Rules {
+    let s = &p.settle;
+    Rules::of(
+        s.min_time,
+        s.max_time,
+        s.ke_threshold,
+        s.delta_threshold,
+        s.window_steps,
+    )
+}
+
+/// Continue a run of `p` from a snapshot its sink was given: the rest of
+/// the phase the snapshot is of, then the shot when that was the settle.
+/// The samples and frames the sink hears are those the uninterrupted run
+/// would have sent after the snapshot, bit for bit. The prepared bed
+/// returned has no settle samples (they came before the snapshot).
+pub fn resume(
+    p: &Params,
+    snap: Snapshot,
+    sink: &mut dyn Sink,
+) -> Result<(RunOutcome, PreparedBed, World), EngineError> {
+    match snap.phase {
+        Phase::Settle => {
+            let t0 = std::time::Instant::now();
+            let mut w = World::restore(Model::for_settle(p), &snap.world)?;
+            let out = run_phase(
+                &mut w,
+                p,
+                Phase::Settle,
+                settle_rules(p),
+                None,
+                sink,
+                Some(snap.cursor),
+                None,
+            );
+            let mut all = w.beads.to_init(Material::Bead);
+            all.extend(w.large.to_init(Material::Ball));
+            let prepared = PreparedBed {
+                bodies: all,
+                samples: Vec::new(),
+                particle_steps: out.steps * w.len() as u64,
+                outcome: Some(out),
+                wall_time_s: t0.elapsed().as_secs_f64(),
+            };
+            let (outcome, w) = shoot(p, &prepared, sink);
+            Ok((outcome, prepared, w))
+        }
+        Phase::Shot => {
+            let start = snap
+                .shot
+                .ok_or_else(|| SnapshotError("a shot snapshot without the shot's start".into()))?;
+            let mut w = World::restore(Model::from_params(p), &snap.world)?;
+            let shot = run_phase(
+                &mut w,
+                p,
+                Phase::Shot,
+                shot_rules(p),
+                start.surface,
+                sink,
+                Some(snap.cursor),
+                Some(&start),
+            );
+            let prepared = start.prepared();
+            let particle_steps = prepared.particle_steps + shot.steps * w.len() as u64;
+            Ok((
+                RunOutcome {
+                    settle: prepared.outcome.clone(),
+                    shot: Some(shot),
+                    particle_steps,
+                    collision: None,
+                },
+                prepared,
+                w,
+            ))
+        }
+    }
 }
 
 /// The shot of an already prepared bed (skipped when the settle phase

@@ -193,9 +193,9 @@ pub struct World {
     pub timing: bool,
     pub(super) needs: Needs,
     pub(super) nl: VerletList,
-    list_dirty: bool,
+    pub(super) list_dirty: bool,
     /// Largest squared distance of a predicted bead position from `x_ref`.
-    pending_maxd2: f64,
+    pub(super) pending_maxd2: f64,
     /// Force on the second body of each listed pair, stored in reverse-list
     /// order (slot `rev_slot[k]`), so each bead reads its slots contiguously.
     pub(super) fpair: Vec<V3>,
@@ -231,8 +231,6 @@ pub struct World {
 impl World {
     /// Assemble a world from a model and bodies. Balls become large bodies.
     pub fn new(model: Model, bodies: &[BodyInit]) -> Self {
-        let needs = model.needs();
-        let (rot, hist) = (needs.rotation, needs.history);
         let mut beads: Vec<BodyInit> = bodies
             .iter()
             .filter(|b| b.material == Material::Bead)
@@ -246,13 +244,24 @@ impl World {
             .filter(|b| b.material == Material::Ball)
             .cloned()
             .collect();
+        let mut w = World::assemble(model, &beads, &large);
+        w.init_accelerations();
+        w
+    }
+
+    /// A world of these beads and large bodies in this order, its buffers
+    /// sized, its integrator not started (see [`World::new`]; a snapshot's
+    /// restore fills in the rest).
+    pub(super) fn assemble(model: Model, beads: &[BodyInit], large: &[BodyInit]) -> Self {
+        let needs = model.needs();
+        let (rot, hist) = (needs.rotation, needs.history);
         let n = beads.len();
         let nl_ = large.len();
         let sized = |on: bool, len: usize| if on { len } else { 0 };
-        let mut w = World {
+        World {
             model,
-            beads: Bodies::new(&beads, needs.layout()),
-            large: Bodies::new(&large, needs.layout()),
+            beads: Bodies::new(beads, needs.layout()),
+            large: Bodies::new(large, needs.layout()),
             time: 0.0,
             counters: Counters::default(),
             timing: false,
@@ -277,9 +286,7 @@ impl World {
             large_f: vec![V3::zeros(); nl_],
             large_t: vec![V3::zeros(); nl_],
             sched: Schedule::default(),
-        };
-        w.init_accelerations();
-        w
+        }
     }
 
     /// Number of bodies.

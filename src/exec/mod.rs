@@ -17,6 +17,7 @@
 //!    same answer whichever executor ran.
 
 mod bed_cache;
+pub mod checkpoint;
 mod local;
 mod prepare;
 mod progress;
@@ -44,6 +45,27 @@ use std::path::Path;
 
 use crate::plan::Plan;
 use crate::store::{StoreError, xyz};
+
+/// Remove the partial folders in `dir` (of `only` when given) whose writer
+/// ran on this host and is gone, as [`store::clean_partials`] does, but
+/// keep those holding a checkpoint while their run is not stored: the
+/// next attempt of the run continues from them (and removes them then).
+/// Returns the folders removed.
+pub fn clean_stale(dir: &Path, only: Option<&str>) -> Vec<std::path::PathBuf> {
+    let mut removed = Vec::new();
+    for p in crate::store::partials(dir) {
+        if only.is_some_and(|o| o != p.name) || !p.is_stale() {
+            continue;
+        }
+        if p.path.join(checkpoint::FILE).exists() && !dir.join(&p.name).exists() {
+            continue;
+        }
+        if std::fs::remove_dir_all(&p.path).is_ok() {
+            removed.push(p.path);
+        }
+    }
+    removed
+}
 
 /// Errors of the executor.
 #[derive(Debug, thiserror::Error)]

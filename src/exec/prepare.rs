@@ -288,7 +288,7 @@ pub fn prepare(plan: &Plan, root: &Path, opts: &PrepareOpts) -> Result<Job, Exec
     if opts.write {
         for d in [&runs_dir, &beds_dir] {
             std::fs::create_dir_all(d).map_err(store::io_err(d))?;
-            store::clean_partials(d, None);
+            super::clean_stale(d, None);
         }
     }
     let mut job = Job {

@@ -8,12 +8,13 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use crate::engine::run::PreparedBed;
-use crate::engine::{self, BodyInit, Phase, Sample, Sink, World};
+use crate::engine::{self, BodyInit, Phase, Sample, Sink, Snapshot, World};
 use crate::scenario::Params;
 use crate::scenario::params::Material;
 use crate::store::{self, Meta, RunWriter, Status, StoreError, xyz};
 
 use super::ExecError;
+use super::checkpoint::{self, Checkpointer};
 
 /// Default folder of a run: `reports/<name>/runs/<run-id>/`.
 pub fn default_run_dir(root: &Path, p: &Params) -> PathBuf {
@@ -28,10 +29,16 @@ pub fn bed_from_file(p: &Params) -> Result<Option<Vec<BodyInit>>, xyz::XyzError>
     }
 }
 
-/// A sink that keeps samples, writes trajectory frames and forwards progress.
+/// A sink that keeps samples, writes trajectory frames and checkpoints, and
+/// forwards progress.
 struct RunSink<'a> {
     samples: Vec<Sample>,
     trajectory: Option<std::io::BufWriter<std::fs::File>>,
+    /// Bytes written to `trajectory` so far.
+    trajectory_len: u64,
+    checkpointer: Option<Checkpointer>,
+    /// Checkpoint write errors (the run goes on without them).
+    checkpoint_error: Option<String>,
     /// No frames after this phase time (`output.trajectory_until`).
     trajectory_until: Option<f64>,
     side: f64,
@@ -54,11 +61,49 @@ impl Sink for RunSink<'_> {
             all.extend(w.large.to_init(Material::Ball));
             let text = xyz::to_xyz(&all, self.side, w.time);
             let text = text.replacen(" pbc=", &format!(" phase={} pbc=", phase.name()), 1);
-            let _ = f.write_all(text.as_bytes());
+            if f.write_all(text.as_bytes()).is_ok() {
+                self.trajectory_len += text.len() as u64;
+            }
         }
     }
     fn progress(&mut self, phase: Phase, t: f64) {
         (self.progress)(phase, t);
+    }
+    fn checkpoints(&self) -> bool {
+        self.checkpointer.is_some()
+    }
+    fn checkpoint_due(&mut self) -> bool {
+        self.checkpointer.as_mut().is_some_and(|c| c.due())
+    }
+    fn checkpoint(&mut self, snap: &Snapshot) {
+        let Some(c) = &mut self.checkpointer else {
+            return;
+        };
+        let flushed = self.trajectory.as_mut().is_none_or(|f| f.flush().is_ok());
+        let res = if flushed {
+            c.write(snap, &self.samples, self.trajectory_len)
+        } else {
+            Err(StoreError::Other(
+                "trajectory.xyz could not be flushed".into(),
+            ))
+        };
+        if let Err(e) = res {
+            self.checkpoint_error = Some(e.to_string());
+            // Checkpoints of this run are off from now on.
+            self.checkpointer = None;
+            return;
+        }
+        if checkpoint::stop_requested() {
+            // A signal asked for this checkpoint (Slurm's --signal before
+            // the time limit, or a preemption): the partial folder stays,
+            // and the next attempt continues from it.
+            checkpoint::stop_now(&format!(
+                "checkpoint written at {} t = {:.6} s (step {}); stopping on the signal, to be continued",
+                snap.phase.name(),
+                snap.world.time,
+                snap.world.steps
+            ));
+        }
     }
 }
 
@@ -201,10 +246,23 @@ pub fn run_to_dir_with(
     progress: &mut dyn FnMut(Phase, f64),
 ) -> Result<Meta, ExecError> {
     let writer = RunWriter::begin(dest)?;
-    let result = run_into(p, &writer, bed, progress);
+    let resume = match adopt_checkpoint(p, dest, &writer) {
+        Ok(r) => r,
+        Err(e) => {
+            writer.abort();
+            return Err(e);
+        }
+    };
+    let result = run_into(p, &writer, bed, progress, resume);
     match result {
         Ok(meta) => {
+            let _ = std::fs::remove_file(writer.path(checkpoint::FILE));
             writer.commit()?;
+            // Partial folders of this run left on this host by writers now
+            // gone (with the checkpoints this run may have started from).
+            if let Some(dir) = dest.parent() {
+                super::clean_stale(dir, dest.file_name().and_then(|n| n.to_str()));
+            }
             Ok(meta)
         }
         Err(e) => {
@@ -214,11 +272,66 @@ pub fn run_to_dir_with(
     }
 }
 
+/// A checkpoint this run continues from: the snapshot and the series so far.
+struct Resume {
+    snapshot: Snapshot,
+    samples: Vec<Sample>,
+    trajectory_len: u64,
+}
+
+/// Find the most advanced checkpoint of the run at `dest` and take it over
+/// into `writer`'s own partial folder (the checkpoint and the trajectory up
+/// to it), so the folder it came from can go (see `checkpoint`'s module
+/// doc for what is safe on a shared filesystem).
+fn adopt_checkpoint(
+    p: &Params,
+    dest: &Path,
+    writer: &RunWriter,
+) -> Result<Option<Resume>, ExecError> {
+    let mut say = |m: String| eprintln!("{m}");
+    let Some(found) = checkpoint::find(p, dest, &mut say) else {
+        return Ok(None);
+    };
+    let file = found.file;
+    let from = &found.folder.path;
+    if p.output.trajectory_every.is_some() {
+        let src = from.join("trajectory.xyz");
+        let bytes = std::fs::read(&src).unwrap_or_default();
+        let n = file.trajectory_len as usize;
+        if bytes.len() < n {
+            eprintln!(
+                "passed over {}: its trajectory.xyz is shorter than at the checkpoint; the run starts over",
+                from.display()
+            );
+            return Ok(None);
+        }
+        store::write_atomic(&writer.path("trajectory.xyz"), &bytes[..n])?;
+    }
+    store::write_atomic(&writer.path(checkpoint::FILE), &found.bytes)?;
+    eprintln!(
+        "run {} continues from its checkpoint at {} t = {:.6} s (step {}) in {}",
+        file.run_id,
+        file.snapshot.phase.name(),
+        file.snapshot.world.time,
+        file.snapshot.world.steps,
+        from.display()
+    );
+    if found.folder.is_stale() {
+        let _ = std::fs::remove_dir_all(from);
+    }
+    Ok(Some(Resume {
+        snapshot: file.snapshot,
+        samples: file.samples,
+        trajectory_len: file.trajectory_len,
+    }))
+}
+
 fn run_into(
     p: &Params,
     w: &RunWriter,
     source: BedSource<'_>,
     progress: &mut dyn FnMut(Phase, f64),
+    resume: Option<Resume>,
 ) -> Result<Meta, ExecError> {
     let t0 = Instant::now();
     let config = toml::to_string(p).map_err(|e| StoreError::Other(e.to_string()))?;
@@ -226,15 +339,36 @@ fn run_into(
     let trajectory = match p.output.trajectory_every {
         Some(_) => {
             let path = w.path("trajectory.xyz");
-            Some(std::io::BufWriter::new(
-                std::fs::File::create(&path).map_err(store::io_err(&path))?,
-            ))
+            // A resumed run appends to the trajectory up to its checkpoint.
+            let file = std::fs::OpenOptions::new()
+                .create(true)
+                .append(resume.is_some())
+                .write(true)
+                .truncate(resume.is_none())
+                .open(&path)
+                .map_err(store::io_err(&path))?;
+            Some(std::io::BufWriter::new(file))
         }
         None => None,
     };
+    let (resumed, samples, trajectory_len) = match resume {
+        Some(r) => (Some(r.snapshot), r.samples, r.trajectory_len),
+        None => (None, Vec::new(), 0),
+    };
+    let _active = p
+        .output
+        .checkpoint_every
+        .is_some()
+        .then(checkpoint::Active::start);
     let mut sink = RunSink {
-        samples: Vec::new(),
+        samples,
         trajectory,
+        trajectory_len,
+        checkpointer: p
+            .output
+            .checkpoint_every
+            .map(|every| Checkpointer::new(p, every, &w.tmp)),
+        checkpoint_error: None,
         trajectory_until: p.output.trajectory_until,
         side: p.container.side,
         progress,
@@ -243,9 +377,15 @@ fn run_into(
         BedSource::Compute => bed_from_file(p)?,
         BedSource::Shared { .. } => None,
     };
+    let resumed_at = resumed.as_ref().map(|s| s.progress());
+    let mut resumed = resumed;
     // The engine's part of the run, on a sink of its own; timed.
-    let engine_part = |sink: &mut dyn Sink| {
+    let mut engine_part = |sink: &mut dyn Sink| {
         let t = Instant::now();
+        if let Some(snap) = resumed.take() {
+            let r = engine::resume(p, snap, sink).map(|(o, b, w)| (o, Cow::Owned(b), w));
+            return (r, t.elapsed().as_secs_f64());
+        }
         let r = match source {
             BedSource::Compute => {
                 engine::simulate(p, file_bed.clone(), sink).map(|(o, b, w)| (o, Cow::Owned(b), w))
@@ -257,13 +397,17 @@ fn run_into(
         };
         (r, t.elapsed().as_secs_f64())
     };
-    if let BedSource::Shared { bed: b, .. } = source {
+    if let (BedSource::Shared { bed: b, .. }, None) = (source, resumed_at) {
         sink.samples.extend_from_slice(&b.samples);
     }
     let (result, mut engine_s) = engine_part(&mut sink);
+    if let Some(e) = &sink.checkpoint_error {
+        eprintln!("run {}: checkpoints stopped: {e}", store::run_id(p));
+    }
     // `output.timing_repeats`: the same run again, for its shortest time
-    // (a work–precision figure's x); the results are the first run's.
-    if result.is_ok() {
+    // (a work–precision figure's x); the results are the first run's. (A
+    // resumed run has no whole time to repeat.)
+    if result.is_ok() && resumed_at.is_none() {
         struct Quiet;
         impl Sink for Quiet {}
         for _ in 1..p.output.timing_repeats {

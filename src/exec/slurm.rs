@@ -137,6 +137,12 @@ impl Slurm {
         );
         s += "#SBATCH --open-mode=append\n";
         s += "#SBATCH --requeue\n";
+        if what == "shots" {
+            // Two minutes before the time limit: a run with checkpoints
+            // (output.checkpoint_every) writes one, requeues its task and
+            // stops; the next attempt continues from it.
+            s += "#SBATCH --signal=B:USR1@120\n";
+        }
         let cpus = if what == "report" {
             1
         } else {

@@ -59,7 +59,7 @@ pub fn run_unit(job: &Job, i: usize, say: &mut dyn FnMut(&str)) -> Result<(), Ex
                 ));
                 return Ok(());
             }
-            for gone in store::clean_partials(&beds, Some(&b.key)) {
+            for gone in super::clean_stale(&beds, Some(&b.key)) {
                 say(&format!(
                     "removed {} (its writer on this host is gone)",
                     gone.display()
@@ -114,7 +114,7 @@ pub fn run_unit(job: &Job, i: usize, say: &mut dyn FnMut(&str)) -> Result<(), Ex
                 ));
                 return Ok(());
             }
-            for gone in store::clean_partials(&job.runs_dir(), Some(&r.run_id)) {
+            for gone in super::clean_stale(&job.runs_dir(), Some(&r.run_id)) {
                 say(&format!(
                     "removed {} (its writer on this host is gone)",
                     gone.display()

@@ -598,6 +598,12 @@ pub struct Output {
     /// (`wall_time_min_s` in meta.json; results are the first run's, and
     /// bit-identical anyway), ≥ 1. For work–precision studies. Default 1.
     pub timing_repeats: u32,
+    /// Write a checkpoint (the full state to continue from) into the run's
+    /// partial folder every this many wall-clock seconds [s], > 0; unset =
+    /// none. A run that finds a checkpoint of its own id continues from it,
+    /// bit-identically (see README, "Checkpoints").
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub checkpoint_every: Option<f64>,
 }
 
 impl Default for Output {
@@ -607,6 +613,7 @@ impl Default for Output {
             trajectory_every: None,
             trajectory_until: None,
             timing_repeats: 1,
+            checkpoint_every: None,
         }
     }
 }

@@ -284,6 +284,14 @@ pub fn validate(p: &Params) -> Vec<Invalid> {
             "must be > 0 s",
         );
     }
+    if let Some(t) = p.output.checkpoint_every {
+        check(
+            pos(t) && t.is_finite(),
+            "output.checkpoint_every",
+            t.to_string(),
+            "must be > 0 s (wall-clock seconds between checkpoints)",
+        );
+    }
     if let Some(t) = p.output.trajectory_until {
         check(
             pos(t),

@@ -1,0 +1,382 @@
+#![allow(clippy::field_reassign_with_default)]
+//! Checkpoints (`output.checkpoint_every`): a run continued from a snapshot
+//! takes exactly the steps of the uninterrupted run, in the engine (every
+//! scheme, with and without shear history, from the settle and from the
+//! shot) and through `cannonball run` killed with SIGKILL after a
+//! checkpoint and started again.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use cannonball::engine::run::Collect;
+use cannonball::engine::{self, Phase, Sample, Sink, Snapshot};
+use cannonball::exec::checkpoint::{self, CheckpointFile};
+use cannonball::scenario::Params;
+use cannonball::scenario::params::{Scheme, Tangential};
+use cannonball::store;
+
+fn tmp(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!(
+        "cannonball-ckpt-{tag}-{}-{}",
+        std::process::id(),
+        store::now_unix()
+    ));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A small bed with a ball, short phases: enough contacts and list
+/// rebuilds (the ball drops through the skin) in a few thousand steps.
+fn scene(scheme: Scheme, tangential: Tangential) -> Params {
+    let mut p = Params::default();
+    p.bed.count = 120;
+    p.container.side = 0.12;
+    p.ball.diameter = 0.04;
+    p.ball.mass = 0.3;
+    p.ball.speed = 3.0;
+    p.ball.gap = 0.005;
+    p.settle.max_time = 0.06;
+    p.settle.min_time = 0.06;
+    p.stop.max_time = 0.05;
+    p.stop.min_time = 0.05;
+    p.output.sample_every = 2e-4;
+    p.integrator.scheme = scheme;
+    p.contact.tangential = tangential;
+    p
+}
+
+/// Keeps samples; takes one snapshot after step `at` of phase `phase`.
+struct Taker {
+    samples: Vec<Sample>,
+    phase: Phase,
+    at: u64,
+    polls: u64,
+    current: Phase,
+    taken: Option<(Snapshot, usize)>,
+}
+
+impl Sink for Taker {
+    fn sample(&mut self, s: &Sample) {
+        if s.phase != self.current {
+            self.current = s.phase;
+            self.polls = 0;
+        }
+        self.samples.push(*s);
+    }
+    fn checkpoints(&self) -> bool {
+        true
+    }
+    fn checkpoint_due(&mut self) -> bool {
+        self.polls += 1;
+        self.current == self.phase && self.polls == self.at && self.taken.is_none()
+    }
+    fn checkpoint(&mut self, snap: &Snapshot) {
+        assert_eq!(snap.world.steps, self.at);
+        self.taken = Some((snap.clone(), self.samples.len()));
+    }
+}
+
+/// Bit-exact text of samples (Debug prints every f64 so it reads back to
+/// the same bits).
+fn bits(s: &[Sample]) -> String {
+    format!("{s:?}")
+}
+
+/// Uninterrupted against snapshot at step `at` of `phase`, through the
+/// checkpoint file's bytes, and resumed.
+fn check_resume(p: &Params, phase: Phase, at: u64) {
+    let what = format!(
+        "{:?} {:?} from {} step {at}",
+        p.integrator.scheme,
+        p.contact.tangential,
+        phase.name()
+    );
+    let mut plain = Collect::default();
+    let (o_ref, bed_ref, w_ref) = engine::simulate(p, None, &mut plain).unwrap();
+    let mut taker = Taker {
+        samples: Vec::new(),
+        phase,
+        at,
+        polls: 0,
+        current: Phase::Settle,
+        taken: None,
+    };
+    let (o_on, _, _) = engine::simulate(p, None, &mut taker).unwrap();
+    // Taking a snapshot changes nothing in the run that takes it.
+    assert_eq!(bits(&taker.samples), bits(&plain.samples), "{what}");
+    assert_eq!(format!("{o_on:?}"), format!("{o_ref:?}"), "{what}");
+    let (snap, n) = taker.taken.expect("no snapshot taken");
+    let file = CheckpointFile {
+        run_id: store::run_id(p),
+        config: checkpoint::config_hash(p),
+        crate_version: env!("CARGO_PKG_VERSION").into(),
+        snapshot: snap,
+        samples: taker.samples[..n].to_vec(),
+        trajectory_len: 0,
+    };
+    let back = checkpoint::decode(&checkpoint::encode(&file).unwrap()).unwrap();
+    let mut rest = Collect::default();
+    let (o, bed, w) = engine::resume(p, back.snapshot, &mut rest).unwrap();
+    let mut all = back.samples;
+    all.extend(rest.samples);
+    assert_eq!(all.len(), plain.samples.len(), "{what}");
+    assert_eq!(bits(&all), bits(&plain.samples), "{what}: series differ");
+    assert_eq!(format!("{o:?}"), format!("{o_ref:?}"), "{what}: outcome");
+    assert_eq!(
+        format!("{:?}", bed.bodies),
+        format!("{:?}", bed_ref.bodies),
+        "{what}: bed"
+    );
+    assert_eq!(format!("{:?}", w.beads.x), format!("{:?}", w_ref.beads.x));
+    assert_eq!(format!("{:?}", w.large.v), format!("{:?}", w_ref.large.v));
+    // The same neighbour-list and candidate builds, at the same steps (a
+    // rebuild one step late leaves these scenes' forces as they are, but
+    // not the counts).
+    let c = |w: &engine::World| {
+        (
+            w.counters.steps,
+            w.counters.list_builds,
+            w.counters.candidate_builds,
+        )
+    };
+    assert_eq!(c(&w), c(&w_ref), "{what}: counters");
+}
+
+#[test]
+fn resumed_runs_are_bit_identical_for_every_scheme_and_history() {
+    for scheme in Scheme::ALL {
+        for t in [Tangential::Coulomb, Tangential::Paper] {
+            let p = scene(scheme, t);
+            // Late in the settle (beads resting on each other), and mid-shot
+            // while the ball is in the bed.
+            check_resume(&p, Phase::Settle, 4500);
+            check_resume(&p, Phase::Shot, 3000);
+        }
+    }
+}
+
+/// Snapshots at every step of the shot; keeps the last one before the
+/// first neighbour-list rebuild and the last before the first candidate
+/// rebuild of the ball.
+#[derive(Default)]
+struct BeforeRebuild {
+    steps: u64,
+    in_shot: bool,
+    prev: Option<Snapshot>,
+    before_list: Option<Snapshot>,
+    before_cand: Option<Snapshot>,
+}
+
+impl Sink for BeforeRebuild {
+    fn sample(&mut self, s: &Sample) {
+        self.in_shot = s.phase == Phase::Shot;
+    }
+    fn checkpoints(&self) -> bool {
+        true
+    }
+    fn checkpoint_due(&mut self) -> bool {
+        self.in_shot
+    }
+    fn checkpoint(&mut self, snap: &Snapshot) {
+        if let Some(prev) = &self.prev {
+            if self.before_list.is_none() && snap.world.list_builds > prev.world.list_builds {
+                self.before_list = Some(prev.clone());
+            }
+            if self.before_cand.is_none()
+                && snap.world.candidate_builds > prev.world.candidate_builds
+                && snap.world.list_builds == prev.world.list_builds
+            {
+                self.before_cand = Some(prev.clone());
+            }
+        }
+        self.steps = snap.world.steps;
+        self.prev = Some(snap.clone());
+    }
+}
+
+#[test]
+fn resuming_right_before_a_list_rebuild_is_bit_identical() {
+    // The step after the snapshot rebuilds the list: that decision rests on
+    // the distance moved since the last build, part of the snapshot.
+    let p = scene(Scheme::Gear, Tangential::Coulomb);
+    let mut t = BeforeRebuild::default();
+    engine::simulate(&p, None, &mut t).unwrap();
+    for snap in [t.before_list, t.before_cand] {
+        let snap = snap.expect("no rebuild in the shot");
+        check_resume(&p, Phase::Shot, snap.world.steps);
+    }
+}
+
+#[test]
+fn a_snapshot_restored_into_another_model_is_refused() {
+    let p = scene(Scheme::Gear, Tangential::Coulomb);
+    let mut taker = Taker {
+        samples: Vec::new(),
+        phase: Phase::Shot,
+        at: 50,
+        polls: 0,
+        current: Phase::Settle,
+        taken: None,
+    };
+    engine::simulate(&p, None, &mut taker).unwrap();
+    let (snap, _) = taker.taken.unwrap();
+    // Beeman keeps one history vector per body, Gear more: the layout
+    // does not fit, and resume says so instead of running on garbage.
+    let q = scene(Scheme::Beeman, Tangential::Coulomb);
+    let e = engine::resume(&q, snap.clone(), &mut Collect::default()).unwrap_err();
+    assert!(e.to_string().contains("hist"), "{e}");
+    // No shear history in the frictionless paper model.
+    let q = scene(Scheme::Gear, Tangential::Paper);
+    let e = engine::resume(&q, snap, &mut Collect::default()).unwrap_err();
+    assert!(e.to_string().contains("does not fit"), "{e}");
+}
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_cannonball"))
+}
+
+/// The partial folders of `out` (a run folder not there yet).
+fn partials(out: &Path) -> Vec<PathBuf> {
+    store::partials(out.parent().unwrap())
+        .into_iter()
+        .filter(|p| Some(p.name.as_str()) == out.file_name().and_then(|n| n.to_str()))
+        .map(|p| p.path)
+        .collect()
+}
+
+/// meta.json without what differs between any two runs (times, the
+/// machine's throughput in the preflight's estimate).
+fn meta_of(dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("meta.json")).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let m = v.as_object_mut().unwrap();
+    for k in [
+        "wall_time_s",
+        "particle_steps_per_second",
+        "created_unix",
+        "wall_time_min_s",
+        "preflight",
+        "git",
+    ] {
+        m.remove(k);
+    }
+    v
+}
+
+fn series_bits(dir: &Path) -> String {
+    let df = store::read_parquet(&dir.join("series.parquet")).unwrap();
+    bits(&store::samples_from_frame(&df).unwrap())
+}
+
+/// Run `quick.toml` with `sets`, SIGKILL it once it has written a
+/// checkpoint in the shot, run it again: it continues from the checkpoint,
+/// and its series, meta and files equal the uninterrupted run's.
+fn kill_and_continue(tag: &str, sets: &[&str]) {
+    let d = tmp(tag);
+    let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/quick.toml");
+    let args = |out: &Path, ckpt: bool| {
+        let mut c = bin();
+        c.arg("run").arg(scenario).arg("--out").arg(out);
+        c.args(["-j", "1"]);
+        for s in sets {
+            c.args(["--set", s]);
+        }
+        if ckpt {
+            c.args(["--set", "output.checkpoint_every=0.2"]);
+        }
+        c
+    };
+    let plain = d.join("plain");
+    let o = args(&plain, false).output().unwrap();
+    assert!(plain.join("meta.json").exists(), "{o:?}");
+    let out = d.join("ckpt");
+    let mut child = args(&out, true)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let t = Instant::now();
+    // Wait for a checkpoint of the shot (a settle checkpoint would do as
+    // well; the shot's is the harder case: it carries the bed), and, with
+    // a trajectory, for frames written after it (which the continued run
+    // must not keep: it writes them again).
+    let traj = sets
+        .iter()
+        .any(|s| s.starts_with("output.trajectory_every"));
+    let in_shot = || {
+        partials(&out).iter().any(|p| {
+            std::fs::read(p.join(checkpoint::FILE))
+                .ok()
+                .and_then(|b| checkpoint::decode(&b).ok())
+                .is_some_and(|f| {
+                    let len = std::fs::metadata(p.join("trajectory.xyz")).map_or(0, |m| m.len());
+                    f.snapshot.phase == Phase::Shot && (!traj || len > f.trajectory_len)
+                })
+        })
+    };
+    while !in_shot() {
+        assert!(
+            t.elapsed() < Duration::from_secs(120),
+            "no shot checkpoint written"
+        );
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the run ended before a shot checkpoint"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    assert!(!out.exists(), "the killed run was stored");
+    let left = partials(&out);
+    assert_eq!(left.len(), 1, "{left:?}");
+    let o = args(&out, true).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success() || o.status.code() == Some(1), "{err}");
+    assert!(
+        err.contains("continues from its checkpoint at shot"),
+        "{err}"
+    );
+    assert!(out.join("meta.json").exists(), "{err}");
+    // The folder it continued from was this host's, its writer dead: gone.
+    assert!(partials(&out).is_empty(), "{:?}", partials(&out));
+    assert!(!out.join(checkpoint::FILE).exists());
+    assert_eq!(series_bits(&out), series_bits(&plain), "series differ");
+    assert_eq!(meta_of(&out), meta_of(&plain), "meta differs");
+    for f in ["bed.xyz", "final.xyz", "trajectory.xyz"] {
+        let (a, b) = (plain.join(f), out.join(f));
+        assert_eq!(a.exists(), b.exists(), "{f}");
+        if a.exists() {
+            assert!(
+                std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap(),
+                "{f} differs"
+            );
+        }
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn a_killed_beeman_run_with_friction_continues_bit_identically() {
+    kill_and_continue(
+        "beeman",
+        &[
+            "integrator.scheme=\"beeman\"",
+            "contact.tangential=\"coulomb\"",
+            "output.trajectory_every=0.01",
+        ],
+    );
+}
+
+#[test]
+fn a_killed_gear_run_with_friction_continues_bit_identically() {
+    kill_and_continue(
+        "gear",
+        &[
+            "integrator.scheme=\"gear\"",
+            "contact.tangential=\"coulomb\"",
+        ],
+    );
+}
