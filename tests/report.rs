@@ -696,17 +696,23 @@ fn page_renders_in_headless_chromium() {
     );
     let (early, late) = (dir.join("anim_early.png"), dir.join("anim_late.png"));
     screenshot(&anim, &early, &profile, Some(50));
-    screenshot(&anim, &late, &profile, Some(2000));
-    let (a, b) = (
-        std::fs::read(&early).unwrap(),
-        std::fs::read(&late).unwrap(),
-    );
+    let a = std::fs::read(&early).unwrap();
     assert!(
         a.len() > 5000,
         "animation frame is not blank ({} bytes)",
         a.len()
     );
-    assert_ne!(a, b, "the animation shows another frame 2 s later");
+    // On a loaded machine Chromium's virtual time and the SMIL clock can
+    // land on the same frame once (seen under a load of 8 on 2 cores); a
+    // still image stays the same at every moment.
+    let moved = [2000, 2650, 3700].iter().any(|&ms| {
+        screenshot(&anim, &late, &profile, Some(ms));
+        std::fs::read(&late).unwrap() != a
+    });
+    assert!(
+        moved,
+        "the animation shows the same frame 2, 2.65 and 3.7 s later"
+    );
     cleanup(&dir);
 }
 

@@ -556,12 +556,14 @@ pub struct Stop {
     /// dissipated − its start, `energy_residual` in the series) as a
     /// multiple of the energy in play (what moved: the largest kinetic +
     /// elastic energy plus the largest change of potential energy), > 0.
-    /// Default 100: a gross failure of the balance, as when an unstable
+    /// Default 1000: a gross failure of the balance, as when an unstable
     /// step pumps energy in that the dashpots burn (a resting column at
     /// 1.1 times its limit reaches 1e5 within 1e5 steps). The paper's sign
-    /// friction alone gives O(dt) residuals of a few times the energy in
-    /// play (quick.toml at dt = 1e-5: 1.0 in the settle, 6.4 in the shot),
-    /// so tighter values suit scenes without it.
+    /// friction alone gives O(dt) residuals of several times the energy in
+    /// play (quick.toml at dt = 1e-5: 1.0 in the settle, 6.4 in the shot;
+    /// stiff.toml's k_n = 2e8 N/m at 0.9 of the limit: up to 150, in runs
+    /// whose mechanical energy never rose), so tighter values suit scenes
+    /// without it.
     pub max_energy_residual: f64,
 }
 
@@ -575,7 +577,7 @@ impl Default for Stop {
             window_steps: 100,
             max_overlap_ratio: 0.5,
             max_energy_gain: None,
-            max_energy_residual: 100.0,
+            max_energy_residual: 1000.0,
         }
     }
 }
