@@ -198,6 +198,11 @@ pub fn bed_key(p: &Params) -> Option<String> {
             "dt": p.settle.dt.unwrap_or(p.integrator.dt),
         }),
     );
+    // The profile picks the settle's model (only a non-default one is
+    // named, so the keys of default beds stay as they were).
+    if !p.profile.is_default() {
+        k.insert("profile".into(), J::String(p.profile.name().into()));
+    }
     // The runtime guards also stop a settle.
     k.insert(
         "stop.max_overlap_ratio".into(),
@@ -424,6 +429,14 @@ fn collect(prefix: &str, t: &toml::Table, out: &mut Vec<(String, toml::Value)>) 
 }
 
 fn check_key(ctx: &Ctx, key: &str, leaves: &BTreeMap<String, J>) -> Result<(), ScenarioError> {
+    if key == "profile" {
+        return Err(ctx.err(
+            key,
+            "`profile` cannot be a sweep axis: it sets the defaults of other keys; \
+             run one sweep per profile and set them side by side with `cannonball compare`"
+                .into(),
+        ));
+    }
     if leaves.contains_key(key) {
         return Ok(());
     }

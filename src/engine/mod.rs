@@ -15,6 +15,7 @@ pub mod order;
 pub mod preflight;
 pub mod run;
 pub mod schedule;
+pub mod study;
 pub mod walls;
 pub mod world;
 

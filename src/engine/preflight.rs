@@ -18,7 +18,7 @@ use super::bodies::BodyInit;
 use super::contact::Oscillator;
 use super::generate::needed_height;
 use super::integrate;
-use crate::scenario::params::{Material, Params, Scheme};
+use crate::scenario::params::{Material, Params, Profile, Scheme};
 
 /// The dense-packing factor on ω0 (and ζ).
 pub const DENSE_FACTOR: f64 = SQRT_2;
@@ -97,6 +97,10 @@ pub struct PairRow {
 /// The preflight of one scene.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Preflight {
+    /// The model checked: under `study-code` the study's Beeman variant
+    /// and contact laws (`engine::study`).
+    #[serde(default, skip_serializing_if = "Profile::is_default")]
+    pub profile: Profile,
     pub scheme: Scheme,
     pub dt: f64,
     pub dense_factor: f64,
@@ -126,7 +130,12 @@ pub struct Preflight {
 /// closed form of SPEC §6 continued past ζ = 1).
 pub fn max_overlap(o: &Oscillator, v0: f64) -> f64 {
     let z = o.zeta();
-    let f = if z < 1.0 - 1e-9 {
+    let f = if z < 0.0 {
+        // A dashpot that feeds energy in (the study's walls): the overlap
+        // peaks past a quarter period, at ω t = atan2(√(1−ζ²), ζ).
+        let s = (1.0 - z * z).sqrt();
+        (-z / s * s.atan2(z)).exp()
+    } else if z < 1.0 - 1e-9 {
         let s = (1.0 - z * z).sqrt();
         (-z / s * (s / z).atan()).exp()
     } else if z <= 1.0 + 1e-9 {
@@ -149,6 +158,30 @@ pub fn limit_dt(scheme: Scheme, kn: f64, gamma: f64, m_eff: f64) -> Option<f64> 
     let o = Oscillator::new(kn, gamma, m_eff);
     let f = DENSE_FACTOR;
     limit_omega_dt(scheme, f * o.zeta()).map(|h| h / (f * o.omega0))
+}
+
+/// The largest ω·dt stable for contact `c` at the dense damping ratio
+/// `zeta`, for the model of `p`: the scheme's limit (`integrate`), or under
+/// `study-code` the study's Beeman variant with the stale evaluation
+/// weighted as the contact's bodies see it (`study::integrate`). A dashpot
+/// that feeds energy in (ζ < 0, the study's walls) grows the motion by
+/// itself, by e^{|ζ| ω0 t}, and the scheme's spectral radius follows that
+/// growth smoothly (1.09 per step against the exact 1.087 at ζ = −0.243,
+/// ω0·dt = 0.34): there is no sharp limit to find, so the one at |ζ| is
+/// taken, where the scheme's own amplification would set in.
+fn limit_of(p: &Params, c: &Contact, zeta: f64) -> Option<f64> {
+    match p.profile {
+        Profile::Default => limit_omega_dt(p.integrator.scheme, zeta),
+        Profile::StudyCode => super::study::integrate::stability_limit(zeta.abs(), c.weight),
+    }
+}
+
+/// The name of the scheme that runs, for messages.
+fn scheme_name(p: &Params) -> &'static str {
+    match p.profile {
+        Profile::Default => p.integrator.scheme.name(),
+        Profile::StudyCode => "study's beeman",
+    }
 }
 
 /// The bead masses and radii that bound the scene: (lightest, heaviest) as
@@ -233,9 +266,12 @@ struct Contact {
     /// The smaller radius of the two bodies.
     r_small: f64,
     speed: f64,
+    /// How much of a step's predicted relative motion the study's stale
+    /// evaluation sees: (m_i² + m_j²)/(m_i + m_j)², 1 at a wall.
+    weight: f64,
 }
 
-fn row(c: Contact, scheme: Scheme, dt: f64, clamp: bool) -> PairRow {
+fn row(c: Contact, p: &Params, dt: f64, clamp: bool) -> PairRow {
     let o = Oscillator::new(c.kn, c.gamma, c.m_eff);
     let zeta = o.zeta();
     let (contact_time, restitution) = if zeta < 1.0 {
@@ -252,7 +288,7 @@ fn row(c: Contact, scheme: Scheme, dt: f64, clamp: bool) -> PairRow {
     let overlap_fraction = max_ov / c.r_small;
     let f = DENSE_FACTOR;
     let omega_dt = f * o.omega0 * dt;
-    let limit = limit_omega_dt(scheme, f * zeta);
+    let limit = limit_of(p, &c, f * zeta);
     let limit_dt = limit.map(|h| h / (f * o.omega0));
     let mut findings = Vec::new();
     let mut verdict = Verdict::Ok;
@@ -267,11 +303,20 @@ fn row(c: Contact, scheme: Scheme, dt: f64, clamp: bool) -> PairRow {
                 "{}: ω·dt = {omega_dt:.3} (dense, ζ = {:.3}) is past the {} limit {h:.3}; dt ≤ {:.3e} s would be stable",
                 c.pair,
                 f * zeta,
-                scheme.name(),
+                scheme_name(p),
                 limit_dt.unwrap_or(0.0)
             ),
         ),
         _ => {}
+    }
+    if zeta < 0.0 {
+        flag(
+            Verdict::Ok,
+            format!(
+                "{}: the dashpot feeds energy in (the study's wall law): e = {restitution:.3} > 1; the stability limit is taken at |ζ|",
+                c.pair
+            ),
+        );
     }
     if overlap_fraction > 1.0 {
         flag(
@@ -331,20 +376,40 @@ fn contacts(p: &Params, bodies: Option<&[BodyInit]>) -> Vec<Contact> {
         .max(explicit_bead_speed(p))
         .max(ball.map_or(0.0, |b| b.2));
     let mut out = Vec::new();
-    let mut push = |pair: String, c: (f64, f64), m_eff: f64, r_small: f64, speed: f64| {
-        out.push(Contact {
-            pair,
-            kn: c.0,
-            gamma: c.1,
-            m_eff,
-            r_small,
-            speed,
-        })
-    };
+    let study = p.profile == Profile::StudyCode;
+    // `m`: the two bodies' masses (a wall: infinite), and the effective
+    // mass when it is not m_i m_j / (m_i + m_j).
+    let mut push =
+        |pair: String, c: (f64, f64), m: (f64, f64, Option<f64>), r_small: f64, speed: f64| {
+            let (mi, mj, m_row) = m;
+            let m_eff = m_row.unwrap_or(if mj.is_infinite() {
+                mi
+            } else if mi == mj {
+                0.5 * mi
+            } else {
+                mi * mj / (mi + mj)
+            });
+            let weight = if mj.is_infinite() {
+                1.0
+            } else {
+                (mi * mi + mj * mj) / ((mi + mj) * (mi + mj))
+            };
+            out.push(Contact {
+                pair,
+                kn: c.0,
+                gamma: c.1,
+                m_eff,
+                r_small,
+                speed,
+                weight,
+            })
+        };
     let bb = (p.bead.kn, p.bead.gamma);
-    let bw = (p.wall.kn, p.wall.gamma);
+    // The study's walls: the dashpot's sign flipped.
+    let wall_sign = if study { -1.0 } else { 1.0 };
+    let bw = (p.wall.kn, wall_sign * p.wall.gamma);
     let lb = (p.ball.kn, p.ball.gamma);
-    let lw = (p.ball.wall_kn, p.ball.wall_gamma);
+    let lw = (p.ball.wall_kn, wall_sign * p.ball.wall_gamma);
     if let Some(ext) = beads {
         let same = ext[0] == ext[1];
         for (k, (m, r)) in ext.iter().enumerate() {
@@ -358,25 +423,53 @@ fn contacts(p: &Params, bodies: Option<&[BodyInit]>) -> Vec<Contact> {
             } else {
                 format!("heaviest, d {:.4} m", 2.0 * r)
             };
-            push(format!("bead-bead ({tag})"), bb, 0.5 * m, *r, bead_speed);
+            push(
+                format!("bead-bead ({tag})"),
+                bb,
+                (*m, *m, None),
+                *r,
+                bead_speed,
+            );
             if walls {
-                push(format!("bead-wall ({tag})"), bw, *m, *r, bead_speed);
+                push(
+                    format!("bead-wall ({tag})"),
+                    bw,
+                    (*m, f64::INFINITY, None),
+                    *r,
+                    bead_speed,
+                );
             }
             if let Some((mb, rb, vb)) = ball {
-                push(
-                    format!("ball-bead ({tag})"),
-                    lb,
-                    m * mb / (m + mb),
-                    r.min(rb),
-                    vb,
-                );
+                if study {
+                    // Each body its own law: ω0² = k_bead/m + k_ball/M and
+                    // 2β = γ_bead/m + γ_ball/M (the ball's k_n is its k_t),
+                    // shown as the bead's k_n with the mass that gives ω0.
+                    let w2 = p.bead.kn / m + p.ball.kt / mb;
+                    let beta2 = p.bead.gamma / m + p.ball.gamma / mb;
+                    let m_row = p.bead.kn / w2;
+                    push(
+                        format!("ball-bead ({tag}; each its own k_n, γ)"),
+                        (p.bead.kn, beta2 * m_row),
+                        (*m, mb, Some(m_row)),
+                        r.min(rb),
+                        vb,
+                    );
+                } else {
+                    push(
+                        format!("ball-bead ({tag})"),
+                        lb,
+                        (*m, mb, None),
+                        r.min(rb),
+                        vb,
+                    );
+                }
             }
         }
     }
     if let Some((mb, rb, vb)) = ball
         && walls
     {
-        push("ball-wall".into(), lw, mb, rb, vb);
+        push("ball-wall".into(), lw, (mb, f64::INFINITY, None), rb, vb);
     }
     out
 }
@@ -390,7 +483,7 @@ pub fn preflight(p: &Params, bodies: Option<&[BodyInit]>, throughput: (f64, &str
     let dt = p.integrator.dt;
     let rows: Vec<PairRow> = contacts(p, bodies)
         .into_iter()
-        .map(|c| row(c, scheme, dt, p.contact.clamp))
+        .map(|c| row(c, p, dt, p.contact.clamp))
         .collect();
     let mut findings: Vec<Finding> = rows.iter().flat_map(|r| r.findings.clone()).collect();
     let mut verdict = rows.iter().map(|r| r.verdict).max().unwrap_or(Verdict::Ok);
@@ -447,6 +540,7 @@ pub fn preflight(p: &Params, bodies: Option<&[BodyInit]>, throughput: (f64, &str
         .filter(|m| m.is_finite())
         .map(|m| round_down(SAFE_FRACTION * m));
     Preflight {
+        profile: p.profile,
         scheme,
         dt,
         dense_factor: DENSE_FACTOR,
@@ -469,7 +563,11 @@ pub fn preflight(p: &Params, bodies: Option<&[BodyInit]>, throughput: (f64, &str
 pub fn dt_from_limit(p: &Params, fraction: f64) -> Option<f64> {
     contacts(p, None)
         .iter()
-        .map(|c| limit_dt(p.integrator.scheme, c.kn, c.gamma, c.m_eff))
+        .map(|c| {
+            let o = Oscillator::new(c.kn, c.gamma, c.m_eff);
+            let f = DENSE_FACTOR;
+            limit_of(p, c, f * o.zeta()).map(|h| h / (f * o.omega0))
+        })
         .try_fold(f64::INFINITY, |m, l| l.map(|l| m.min(l)))
         .filter(|m| m.is_finite())
         .map(|m| fraction * m)
@@ -488,7 +586,7 @@ pub fn resolve_dt(p: &mut Params) -> Result<(), String> {
         }
         None => Err(format!(
             "the {} scheme has no stability limit for any contact of this scene, so no dt can be derived from it: set integrator.dt",
-            p.integrator.scheme.name()
+            scheme_name(p)
         )),
     }
 }
@@ -505,6 +603,12 @@ fn round_down(x: f64) -> f64 {
 
 impl fmt::Display for Preflight {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.profile == Profile::StudyCode {
+            writeln!(
+                f,
+                "profile study-code: the study's Beeman variant (−1/3 a_prev, neighbours' old states), its walls and ball–bead law"
+            )?;
+        }
         writeln!(
             f,
             "scheme {} at dt = {:e} s; dense-packing factor {:.3} on ω0 and ζ",

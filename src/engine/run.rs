@@ -5,8 +5,9 @@ use super::V3;
 use super::bodies::BodyInit;
 use super::generate::{BedError, generate_bed};
 use super::observe::{Obs, Phase, Sample};
+use super::study::{self, stop::StudyEnd, stop::StudyStop};
 use super::world::{Model, World};
-use crate::scenario::params::{Material, Params};
+use crate::scenario::params::{Material, Params, Profile};
 
 /// Why a phase ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -197,6 +198,9 @@ struct Rules {
     ke_threshold: f64,
     delta_threshold: f64,
     window: u64,
+    /// The study's stop rules, checked every step, replace the energy
+    /// rules and the escape test (profile `study-code`).
+    study: Option<StudyStop>,
 }
 
 impl Rules {
@@ -213,7 +217,21 @@ impl Rules {
             ke_threshold,
             delta_threshold,
             window: window as u64,
+            study: None,
         }
+    }
+
+    /// The rules of `profile`.
+    fn under(mut self, profile: Profile) -> Self {
+        if profile == Profile::StudyCode {
+            self.study = Some(StudyStop::new(
+                self.min_time,
+                self.max_time,
+                self.ke_threshold,
+                self.window as u32,
+            ));
+        }
+        self
     }
 }
 
@@ -222,7 +240,7 @@ fn run_phase(
     w: &mut World,
     p: &Params,
     phase: Phase,
-    rules: Rules,
+    mut rules: Rules,
     surface: Option<f64>,
     sink: &mut dyn Sink,
 ) -> PhaseOutcome {
@@ -248,6 +266,10 @@ fn run_phase(
         max_energy_residual_ratio: book.max_ratio,
         max_energy_gain_ratio: book.max_gain_ratio,
     };
+    if let Some(r) = &mut rules.study {
+        // The study checks before every step, the first state included.
+        let _ = r.check(w.time, dt, study::kinetic_energy(w), false);
+    }
     loop {
         w.step();
         let s = w.counters.steps;
@@ -273,6 +295,33 @@ fn run_phase(
         }
         if frame_every.is_some_and(|f| s.is_multiple_of(f)) {
             sink.frame(phase, w);
+        }
+        if let Some(r) = &mut rules.study {
+            let ke = study::kinetic_energy(w);
+            let out = w.escaped(p.container.escape_height);
+            if let Some(why) = r.check(w.time, dt, ke, out.is_some()) {
+                let (reason, detail) = match why {
+                    StudyEnd::TimeLimit => (
+                        StopReason::TimeLimit,
+                        format!("reached {} s", rules.max_time),
+                    ),
+                    StudyEnd::Escaped => (StopReason::Escaped, out.unwrap_or_default()),
+                    StudyEnd::Stagnant => (
+                        StopReason::Stagnant,
+                        format!(
+                            "kinetic energy {ke:.3e} J within {} of the mean of the last {} steps' ({:.3e} J; the study's rule)",
+                            rules.ke_threshold, rules.window, r.last_mean
+                        ),
+                    ),
+                    StudyEnd::Settled => (
+                        StopReason::Settled,
+                        format!("kinetic energy {ke:.3e} J ≤ {}", rules.ke_threshold),
+                    ),
+                };
+                if ke.is_finite() {
+                    return end(w, &book, reason, detail);
+                }
+            }
         }
         let at_end = s >= max_steps;
         if s.is_multiple_of(rules.window) || at_end {
@@ -301,6 +350,10 @@ fn run_phase(
             let note = book.note(&mut o);
             if let Some(why) = energy_guard(p, &note, &o) {
                 return end(w, &book, StopReason::Unstable, why);
+            }
+            if rules.study.is_some() {
+                // The study's rules ran above, every step.
+                continue;
             }
             if let Some(what) = w.escaped(p.container.escape_height) {
                 return end(w, &book, StopReason::Escaped, what);
@@ -413,7 +466,8 @@ pub fn settle_phase(p: &Params, bodies: Vec<BodyInit>, sink: &mut dyn Sink) -> P
             s.ke_threshold,
             s.delta_threshold,
             s.window_steps,
-        ),
+        )
+        .under(p.profile),
         None,
         &mut tee,
     );
@@ -498,7 +552,8 @@ pub fn shot_phase(p: &Params, bed: &PreparedBed, sink: &mut dyn Sink) -> (PhaseO
             s.ke_threshold,
             s.delta_threshold,
             s.window_steps,
-        ),
+        )
+        .under(p.profile),
         tops.map(|t| t.1),
         sink,
     );

@@ -25,12 +25,16 @@ use super::order::{SERIAL_BELOW, spatial_order};
 use super::schedule::Schedule;
 pub use super::walls::Walls;
 use crate::scenario::params::{
-    Material, Normal as NormalKind, Params, Scheme as SchemeKind, Tangential as TangentialKind,
+    Material, Normal as NormalKind, Params, Profile, Scheme as SchemeKind,
+    Tangential as TangentialKind,
 };
 
 /// The sub-models and constants of a scene, resolved once.
 #[derive(Debug, Clone, Copy)]
 pub struct Model {
+    /// The default model, or the study's code (`super::study`): chosen
+    /// here once, it picks the step that `dispatch` runs.
+    pub profile: Profile,
     pub normal: NormalKind,
     pub tangential: TangentialKind,
     pub clamp: bool,
@@ -46,7 +50,12 @@ pub struct Model {
     pub simd: bool,
     pub bead_bead: PairCoef,
     pub bead_wall: PairCoef,
+    /// Ball–bead coefficients: those of the force on the bead (the pair's,
+    /// or under `study-code` the bead's own), and of the force on the ball
+    /// (`bead_ball`: the pair's too, so the default kernels never read it;
+    /// under `study-code` the ball's own, k_n and k_t swapped).
     pub ball_bead: PairCoef,
+    pub bead_ball: PairCoef,
     pub ball_wall: PairCoef,
 }
 
@@ -59,7 +68,12 @@ impl Model {
             p.ball.bead_pair(),
             p.ball.wall_pair(),
         ];
+        let (ball_bead, bead_ball) = match p.profile {
+            Profile::Default => (pairs[2].into(), pairs[2].into()),
+            Profile::StudyCode => super::study::ball_bead_sides(p),
+        };
         Model {
+            profile: p.profile,
             normal: p.contact.normal,
             tangential: p.contact.tangential,
             clamp: p.contact.clamp,
@@ -75,7 +89,8 @@ impl Model {
             simd: simd_available(),
             bead_bead: pairs[0].into(),
             bead_wall: pairs[1].into(),
-            ball_bead: pairs[2].into(),
+            ball_bead,
+            bead_ball,
             ball_wall: pairs[3].into(),
         }
     }
@@ -91,6 +106,9 @@ impl Model {
 
     /// What the chosen sub-models need stored.
     pub fn needs(&self) -> Needs {
+        if self.profile == Profile::StudyCode {
+            return super::study::NEEDS;
+        }
         macro_rules! of_s {
             ($t:ty) => {
                 match self.scheme {
@@ -193,9 +211,9 @@ pub struct World {
     pub timing: bool,
     pub(super) needs: Needs,
     pub(super) nl: VerletList,
-    list_dirty: bool,
+    pub(super) list_dirty: bool,
     /// Largest squared distance of a predicted bead position from `x_ref`.
-    pending_maxd2: f64,
+    pub(super) pending_maxd2: f64,
     /// Force on the second body of each listed pair, stored in reverse-list
     /// order (slot `rev_slot[k]`), so each bead reads its slots contiguously.
     pub(super) fpair: Vec<V3>,
@@ -322,6 +340,9 @@ impl World {
 
     /// The step compiled for the chosen sub-models.
     fn dispatch(&mut self, init: bool) {
+        if self.model.profile == Profile::StudyCode {
+            return self.study_step(init);
+        }
         macro_rules! go_dc {
             ($n:ty, $t:ty, $s:ty) => {
                 match (self.model.damped, self.model.clamp) {
@@ -421,7 +442,7 @@ impl World {
     /// work per thread: the pair pass costs per listed pair, the gather pass
     /// mostly per bead (one cut cannot balance both: in a bed the lower beads
     /// hold most pairs).
-    fn plan_chunks(&mut self) {
+    pub(super) fn plan_chunks(&mut self) {
         let n = self.beads.len();
         let threads = self.threads();
         let key = (self.nl.builds, threads);
@@ -547,6 +568,9 @@ impl World {
 
     /// The first body found outside the box, as a description.
     pub fn escaped(&self, escape_height: f64) -> Option<String> {
+        if self.model.profile == Profile::StudyCode {
+            return super::study::escaped(self);
+        }
         let walls = self.model.walls;
         if !walls.any() {
             return None;

@@ -63,11 +63,16 @@ impl Sink for RunSink<'_> {
 }
 
 fn model_name(p: &Params) -> String {
-    format!(
+    let m = format!(
         "tangential={:?} clamp={} integrator={:?} dt={}",
         p.contact.tangential, p.contact.clamp, p.integrator.scheme, p.integrator.dt
     )
-    .to_lowercase()
+    .to_lowercase();
+    if p.profile.is_default() {
+        m
+    } else {
+        format!("profile={} {m}", p.profile.name())
+    }
 }
 
 /// The preflight of `p` as stored with its run (the bed read when it comes

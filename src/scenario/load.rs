@@ -268,6 +268,22 @@ pub fn load_str(text: &str, path: &Path, sets: &[String]) -> Result<Scenario, Sc
         };
         ScenarioError::Layer { origin, msg }
     })?;
+    // The profile's own defaults (`Params::defaults_for`) replace the
+    // built-in ones wherever no layer gave the key.
+    let env_given: Vec<String> = std::env::vars()
+        .filter_map(|(k, _)| {
+            k.strip_prefix("CANNONBALL_")
+                .filter(|r| !is_test_var(r))
+                .map(|r| r.to_lowercase().replace("__", "."))
+        })
+        .collect();
+    let given = |key: &str| {
+        let under = |s: &String| key == s || key.starts_with(&format!("{s}."));
+        find_span(root.get_ref(), key).is_some()
+            || set_keys.iter().any(under)
+            || env_given.iter().any(under)
+    };
+    let from_profile = apply_profile_defaults(&mut params, given);
     // Relative bed files are relative to the scenario's folder.
     if let Some(f) = &params.bed.file {
         let fp = Path::new(f);
@@ -295,7 +311,9 @@ pub fn load_str(text: &str, path: &Path, sets: &[String]) -> Result<Scenario, Sc
         if defaults.get(k) == Some(v) {
             continue;
         }
-        let from = if let Some((_, var)) = env_prefix_keys
+        let from = if from_profile.contains(k) {
+            format!("profile {}", params.profile.name())
+        } else if let Some((_, var)) = env_prefix_keys
             .iter()
             .find(|(e, _)| k.starts_with(e.as_str()))
         {
@@ -333,6 +351,33 @@ pub fn load_str(text: &str, path: &Path, sets: &[String]) -> Result<Scenario, Sc
         provenance,
         overrides,
     })
+}
+
+/// Set every leaf where the defaults of `p.profile` differ from the
+/// built-in ones to the profile's value, unless `given(key)` (a layer set
+/// it). Returns the keys set.
+fn apply_profile_defaults(p: &mut Params, given: impl Fn(&str) -> bool) -> Vec<String> {
+    if p.profile.is_default() {
+        return Vec::new();
+    }
+    let base = flatten(&serde_json::to_value(Params::default()).unwrap_or_default());
+    let prof = flatten(&serde_json::to_value(Params::defaults_for(p.profile)).unwrap_or_default());
+    let mut j = serde_json::to_value(&*p).unwrap_or_default();
+    let mut set = Vec::new();
+    for (k, v) in &prof {
+        if base.get(k) == Some(v) || k == "profile" || given(k) {
+            continue;
+        }
+        let mut at = &mut j;
+        for part in k.split('.') {
+            at = &mut at[part];
+        }
+        *at = v.clone();
+        set.push(k.clone());
+    }
+    // Values of the same types as before: this cannot fail.
+    *p = serde_json::from_value(j).expect("profile defaults deserialize");
+    set
 }
 
 fn invalid(

@@ -19,6 +19,13 @@ pub struct Params {
     pub description: String,
     /// Seed of every random number of the run (bed generation). Default 1.
     pub seed: u64,
+    /// Which model runs: "default" (SPEC §2–4, the corrected model) or
+    /// "study-code" (the study's code as it computed, defects included:
+    /// see [`Profile`]). A profile is a set of sub-models and defaults
+    /// chosen when the scene is assembled. Not written when "default", so
+    /// the run ids of default runs are those they always had.
+    #[serde(skip_serializing_if = "Profile::is_default")]
+    pub profile: Profile,
     /// The container.
     #[serde(rename = "box")]
     pub container: BoxParams,
@@ -54,6 +61,7 @@ impl Default for Params {
             name: "run".into(),
             description: String::new(),
             seed: 1,
+            profile: Profile::Default,
             container: BoxParams::default(),
             gravity: Gravity::default(),
             bed: Bed::default(),
@@ -67,6 +75,68 @@ impl Default for Params {
             stop: Stop::default(),
             output: Output::default(),
             bodies: Vec::new(),
+        }
+    }
+}
+
+impl Params {
+    /// The built-in defaults of a profile: those of the default profile,
+    /// with what [`Profile::StudyCode`] changes (see there).
+    pub fn defaults_for(profile: Profile) -> Self {
+        let mut p = Params {
+            profile,
+            ..Params::default()
+        };
+        if profile == Profile::StudyCode {
+            // The study's code (`Main.kt`, `CannonballSystem.kt`): dt =
+            // 5e-5 s; settle capped at 0.7 s; the shot's stagnation window
+            // 1000 steps.
+            p.integrator.dt = 5e-5;
+            p.settle.max_time = 0.7;
+            p.stop.window_steps = 1000;
+            // Its walls feed energy in, which the gain guard (made for a
+            // model where only the integration can add energy) reads as
+            // energy made: 0.13 of the energy in play in the quick scene's
+            // settle. At its largest value it still stops a run-away.
+            p.stop.max_energy_gain = 10.0;
+        }
+        p
+    }
+}
+
+/// The model a run computes.
+///
+/// `study-code` is the study's own code as it ran (SPEC §7 lists what it got
+/// wrong), so that its published figures can be reproduced and set beside
+/// the corrected model's: walls whose dashpot has the wrong sign (it feeds
+/// energy in); ball–bead forces from each body's own k_n, k_t, γ, with the
+/// ball's k_n and k_t swapped (no third law); no rotation, the paper's sign
+/// friction; the study's Beeman variant (−1/3 a_prev in the position, the
+/// force on each body from its predicted state against its neighbours' old
+/// states, the study's start-up of a_prev); its stop rules (stagnation
+/// against the mean of the last `window_steps` kinetic energies, checked
+/// every step; escape when |x| or |y| exceeds 3 W); and its defaults
+/// ([`Params::defaults_for`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+pub enum Profile {
+    /// The corrected model of SPEC §2–4.
+    #[default]
+    #[serde(rename = "default")]
+    Default,
+    /// The study's code as it computed (SPEC §7's defects included).
+    #[serde(rename = "study-code")]
+    StudyCode,
+}
+
+impl Profile {
+    pub fn is_default(&self) -> bool {
+        *self == Profile::Default
+    }
+    /// The name used in scenario files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Profile::Default => "default",
+            Profile::StudyCode => "study-code",
         }
     }
 }

@@ -1,7 +1,7 @@
 //! Physical sense of a parameter set, checked before anything runs. Each
 //! finding names the key, the value and the legal range.
 
-use super::params::Params;
+use super::params::{Params, Profile, Scheme, Tangential};
 
 /// Characters a scenario name may hold besides letters and digits.
 const NAME_PUNCT: &str = "-_.+=@,";
@@ -239,6 +239,36 @@ pub fn validate(p: &Params) -> Vec<Invalid> {
             r.to_string(),
             "must be in (0, 10] (a fraction of the energy in play)",
         );
+    }
+    if p.profile == Profile::StudyCode {
+        // The study's code had one model: these keys have no other value there.
+        let why = "must be the study's under profile = \"study-code\"";
+        check(
+            p.contact.tangential == Tangential::Paper,
+            "contact.tangential",
+            format!("{:?}", p.contact.tangential).to_lowercase(),
+            &format!("{why}: \"paper\" (sign friction, no rotation)"),
+        );
+        check(
+            !p.contact.clamp,
+            "contact.clamp",
+            p.contact.clamp.to_string(),
+            &format!("{why}: false (the linear dashpot, unclamped)"),
+        );
+        check(
+            p.integrator.scheme == Scheme::Beeman,
+            "integrator.scheme",
+            p.integrator.scheme.name().into(),
+            &format!("{why}: \"beeman\" (its Beeman variant runs)"),
+        );
+        if let Some(s) = p.settle.scheme {
+            check(
+                s == Scheme::Beeman,
+                "settle.scheme",
+                s.name().into(),
+                &format!("{why}: \"beeman\" or unset"),
+            );
+        }
     }
     f!(
         "output.sample_every",

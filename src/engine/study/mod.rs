@@ -1,0 +1,95 @@
+//! The `study-code` profile: the model as the study's own code computed it
+//! (github.com/tdorado/ss-final, `CannonballForcesCalculator.kt`,
+//! `BeemanIntegrator.kt`, `KineticEnergyAndTimeCutCondition.kt`), so that its
+//! published figures can be reproduced and set beside the corrected model's.
+//! SPEC §7 lists what it got wrong; each defect is a sub-model of its own,
+//! chosen when the scene is assembled (`Model::from_params`,
+//! `World::dispatch`), never a branch in the correct kernels:
+//!
+//! - walls ([`laws::StudyWall`]): F = n (k_n ξ + γ v_n) − k_t ξ t̂ with
+//!   v_n = v·n: the dashpot's sign is flipped, so a wall feeds energy in
+//!   (restitution exp(+β t_c) > 1);
+//! - ball–bead: each body takes its own k_n, k_t, γ, and the ball's k_n and
+//!   k_t are swapped (its `Particle` constructor took them in the other
+//!   order): the force on the bead and the one on the ball differ
+//!   ([`ball_bead_sides`]), no third law;
+//! - no rotation; the paper's sign friction −k_t ξ t̂ (zero when v_t = 0);
+//! - the study's Beeman variant ([`integrate::StudyBeeman`]): the position
+//!   with −1/3 a_prev, and the force of the corrector evaluated on each
+//!   body's predicted state against its neighbours' *old* states
+//!   (`kernels`: a stale pass with both sides of every pair), two force
+//!   evaluations per step; the start-up of a_prev: 0 for a body at rest,
+//!   a backward estimate for a moving one;
+//! - its stop rules ([`stop::StudyStop`]): stagnation when the kinetic
+//!   energy is within the threshold of the mean of the last `window_steps`
+//!   values, checked every step; escape when |x| or |y| exceeds 3 W;
+//! - its defaults (`Params::defaults_for`): dt = 5e-5 s, settle capped at
+//!   0.7 s, the shot's window 1000 steps.
+//!
+//! Energy bookkeeping: the wall dashpot's power −γ v_n² is counted (as
+//! negative dissipation: energy fed in); the elastic energy and the
+//! dissipation of a ball–bead contact are the bead's side's (½ k_n ξ² and
+//! its dashpot and friction), so `energy_residual` holds the work of the
+//! unbalanced ball–bead forces and of the stale evaluation, besides the
+//! integration error.
+
+pub mod integrate;
+mod kernels;
+pub mod laws;
+pub mod stop;
+
+use super::contact::PairCoef;
+use super::world::{Needs, World};
+use crate::scenario::Params;
+
+/// What the profile stores: a_prev per body (its one history vector), the
+/// dissipated energy; no contact history, no rotation.
+pub const NEEDS: Needs = Needs {
+    history: false,
+    rotation: false,
+    dissipation: true,
+    hist: 1,
+    spin_hist: 0,
+};
+
+/// Escape beyond this many box sides in x or y (the study's bounds check).
+pub const ESCAPE_SIDES: f64 = 3.0;
+
+/// The coefficients of the two sides of a ball–bead contact under the
+/// study's code: the force on the bead from the bead's own k_n, k_t, γ
+/// (`bead.*`), the force on the ball from the ball's, with its k_n and k_t
+/// swapped (k_n = `ball.kt`, k_t = `ball.kn`).
+pub fn ball_bead_sides(p: &Params) -> (PairCoef, PairCoef) {
+    let bead = PairCoef::from(p.bead.pair());
+    let ball = PairCoef {
+        kn: p.ball.kt,
+        kt: p.ball.kn,
+        gamma: p.ball.gamma,
+        mu: p.ball.mu,
+    };
+    (bead, ball)
+}
+
+/// The study's bounds check: the first body with |x| or |y| above 3 W (no
+/// check in z, none at the floor), as a description.
+pub fn escaped(w: &World) -> Option<String> {
+    let side = w.model.walls.side?;
+    let limit = ESCAPE_SIDES * side;
+    for (kind, b) in [("bead", &w.beads), ("ball", &w.large)] {
+        for i in 0..b.len() {
+            let p = b.x[i];
+            if p.x.abs() > limit || p.y.abs() > limit || !p.iter().all(|c| c.is_finite()) {
+                return Some(format!(
+                    "{kind} {} left the bounds |x|, |y| ≤ {ESCAPE_SIDES} W = {limit} m at ({:.4}, {:.4}, {:.4}) m",
+                    b.id[i], p.x, p.y, p.z
+                ));
+            }
+        }
+    }
+    None
+}
+
+/// Total kinetic energy, beads then large bodies (the stop rule's reading).
+pub fn kinetic_energy(w: &World) -> f64 {
+    w.beads.kinetic_energy() + w.large.kinetic_energy()
+}
