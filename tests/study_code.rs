@@ -412,7 +412,7 @@ fn the_profile_is_chosen_in_a_scenario_or_with_set_and_layers_its_defaults() {
     assert_eq!(p.integrator.dt, 5e-5);
     assert_eq!(p.settle.max_time, 0.7);
     assert_eq!(p.stop.window_steps, 1000);
-    assert_eq!(p.stop.max_energy_gain, 10.0);
+    assert_eq!(p.stop.max_energy_gain, None);
     assert_eq!(p.bead.gamma, 150.0);
     assert_eq!(
         sc.provenance.get("integrator.dt").map(String::as_str),
