@@ -135,16 +135,23 @@ mod tests {
         }
     }
 
-    /// Undamped and against a wall, the limit is that of a second-order
-    /// explicit scheme's order of magnitude, and damping lowers it.
+    /// Without damping the scheme amplifies every oscillation: against a
+    /// wall its spectral radius is 1 + h²/12 + O(h⁴), so no step is stable.
+    /// Damped, it has a limit, which more damping lowers.
     #[test]
-    fn limits_exist_and_damping_lowers_them() {
-        let l0 = stability_limit(0.0, 1.0).unwrap();
+    fn undamped_it_has_no_stable_step_damped_it_has_a_limit() {
+        assert_eq!(stability_limit(0.0, 1.0), Some(0.0));
+        for h in [0.01, 0.03, 0.1] {
+            let r = spectral_radius(h, 0.0, 1.0);
+            let c = (r - 1.0) / (h * h);
+            assert!((c - 1.0 / 12.0).abs() < 0.02 / 12.0, "h = {h}: {c}");
+        }
+        let l1 = stability_limit(0.1, 1.0).unwrap();
         let l5 = stability_limit(0.5, 1.0).unwrap();
-        assert!(l0 > 0.5 && l0 < 3.0, "{l0}");
-        assert!(l5 < l0, "{l5} vs {l0}");
-        // Half-way evaluation (two equal beads) is a different scheme.
+        assert!(l1 > 1.0 && l1 < 2.0, "{l1}");
+        assert!(l5 < l1, "{l5} vs {l1}");
+        // Half-way evaluation (two equal beads) is a different map.
         let h = stability_limit(0.5, 0.5).unwrap();
-        assert!(h != l5, "{h}");
+        assert!((h - l5).abs() > 1e-3, "{h}");
     }
 }
