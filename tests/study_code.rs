@@ -349,18 +349,21 @@ fn study_energy_bookkeeping_counts_what_the_walls_feed_in() {
 fn study_escape_is_three_box_sides_in_x_or_y() {
     // The study's bounds check: |x| or |y| above 3 W; no height check.
     let w_side = 0.4;
-    let at = |profile, x: f64, z: f64| {
+    let at = |profile, x: f64, y: f64, z: f64| {
         let mut p = bare(profile);
         p.container.walls = true;
         p.container.side = w_side;
-        world(&p, &[bead(1, [x, 0.2, z], [0.0; 3], D, M)]).escaped(2.0)
+        world(&p, &[bead(1, [x, y, z], [0.0; 3], D, M)]).escaped(2.0)
     };
-    assert!(at(Profile::StudyCode, 2.0 * w_side, 0.1).is_none());
-    assert!(at(Profile::StudyCode, 0.2, 5.0).is_none());
-    assert!(at(Profile::StudyCode, 3.1 * w_side, 0.1).is_some());
-    assert!(at(Profile::StudyCode, -3.1 * w_side, 0.1).is_some());
-    assert!(at(Profile::Default, 2.0 * w_side, 0.1).is_some());
-    assert!(at(Profile::Default, 0.2, 5.0).is_some());
+    let s = Profile::StudyCode;
+    assert!(at(s, 2.9 * w_side, 0.2, 0.1).is_none());
+    assert!(at(s, 0.2, -2.9 * w_side, 0.1).is_none());
+    assert!(at(s, 0.2, 0.2, 5.0).is_none());
+    assert!(at(s, 3.1 * w_side, 0.2, 0.1).is_some());
+    assert!(at(s, -3.1 * w_side, 0.2, 0.1).is_some());
+    assert!(at(s, 0.2, 3.1 * w_side, 0.1).is_some());
+    assert!(at(Profile::Default, 2.0 * w_side, 0.2, 0.1).is_some());
+    assert!(at(Profile::Default, 0.2, 0.2, 5.0).is_some());
 }
 
 fn series(p: &Params, threads: usize) -> Vec<cannonball::engine::Sample> {
