@@ -93,6 +93,8 @@ fn wall_hit(scheme: Scheme, clamp: bool) -> (f64, f64, f64, f64) {
     let osc = Oscillator::new(2e6, gamma, m);
     let mut p = bare();
     p.container.floor = true;
+    // the bead pair's k_n set apart: the floor must use the wall's
+    p.bead.kn = 1e6;
     p.contact.clamp = clamp;
     p.integrator.scheme = scheme;
     p.integrator.dt = osc.contact_time() / 200.0;
@@ -141,6 +143,7 @@ fn bead_resting_on_floor_has_overlap_mg_over_k() {
     let mut p = bare();
     p.container.floor = true;
     p.gravity.vector = [0.0, 0.0, -9.81];
+    p.bead.kn = 1e6; // set apart from wall.kn = 2e6
     let mut w = world(&p, &[bead(1, [0.2, 0.2, 0.5 * d], [0.0; 3], d, m)]);
     for _ in 0..50_000 {
         w.step();

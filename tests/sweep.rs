@@ -746,3 +746,332 @@ fn fail_fast_stops_starting_runs_after_the_first_failure() {
     assert_eq!(o.status.code(), Some(1));
     assert_eq!(stored(&root.join("ff/runs")).len(), 3);
 }
+
+#[test]
+fn validate_refuses_each_bad_value_and_accepts_its_boundary() {
+    use cannonball::scenario::Params;
+    use cannonball::scenario::params::{BodySpec, Material};
+    use cannonball::scenario::validate::validate;
+    type Edit = fn(&mut Params);
+    let keys = |e: Edit| {
+        let mut p = Params::default();
+        e(&mut p);
+        validate(&p).into_iter().map(|i| i.key).collect::<Vec<_>>()
+    };
+    assert_eq!(keys(|_| {}), Vec::<String>::new(), "the defaults are sound");
+    const NAN: f64 = f64::NAN;
+    const INF: f64 = f64::INFINITY;
+    let body = || BodySpec {
+        pos: [0.1, 0.1, 0.1],
+        vel: [0.0; 3],
+        diameter: 0.02,
+        mass: 0.1,
+        material: Material::Bead,
+    };
+    // (key, edits that must be refused naming the key, edits at the edge of
+    // the legal range that must pass)
+    let rows: Vec<(&str, Vec<Edit>, Vec<Edit>)> = vec![
+        (
+            "name",
+            vec![|p| p.name = "n".repeat(101)],
+            vec![|p| p.name = "n".repeat(100)],
+        ),
+        (
+            "box.side",
+            vec![
+                |p| p.container.side = 0.0,
+                |p| p.container.side = -0.4,
+                |p| p.container.side = INF,
+                |p| p.container.side = NAN,
+            ],
+            vec![],
+        ),
+        (
+            "box.escape_height",
+            vec![|p| p.container.escape_height = 0.0, |p| {
+                p.container.escape_height = NAN
+            }],
+            vec![|p| p.container.escape_height = 1e-9],
+        ),
+        (
+            "gravity.vector",
+            vec![|p| p.gravity.vector = [NAN, 0.0, 0.0], |p| {
+                p.gravity.vector = [0.0, 0.0, -INF]
+            }],
+            vec![|p| p.gravity.vector = [0.0; 3]],
+        ),
+        (
+            "bed.d_lo",
+            vec![|p| p.bed.d_lo = 0.0, |p| p.bed.d_lo = 0.0301, |p| {
+                p.bed.d_lo = NAN
+            }],
+            vec![|p| p.bed.d_lo = 0.03],
+        ),
+        (
+            "bed.d_hi",
+            vec![|p| p.bed.d_hi = -1.0, |p| p.bed.d_hi = 0.4, |p| {
+                p.bed.d_lo = 0.5;
+                p.bed.d_hi = 0.5
+            }],
+            vec![|p| p.bed.d_hi = 0.399, |p| {
+                p.bed.count = 0;
+                p.bed.d_lo = 0.5;
+                p.bed.d_hi = 0.5
+            }],
+        ),
+        (
+            "bed.p_mass",
+            vec![|p| p.bed.p_mass = 0.0],
+            vec![|p| p.bed.p_mass = 1e-9],
+        ),
+        (
+            "bed.density",
+            vec![|p| p.bed.density = 0.0],
+            vec![|p| p.bed.density = 1e-9],
+        ),
+        ("bed.max_height", vec![|p| p.bed.max_height = 0.0], vec![]),
+        (
+            "bed.attempts",
+            vec![|p| p.bed.attempts = 0],
+            vec![|p| p.bed.attempts = 1],
+        ),
+        (
+            "bead.kn",
+            vec![|p| p.bead.kn = 0.0, |p| p.bead.kn = INF],
+            vec![|p| p.bead.kn = 1e-9],
+        ),
+        (
+            "bead.kt",
+            vec![|p| p.bead.kt = -1.0, |p| p.bead.kt = NAN],
+            vec![|p| p.bead.kt = 0.0],
+        ),
+        (
+            "bead.gamma",
+            vec![|p| p.bead.gamma = -1e-9],
+            vec![|p| p.bead.gamma = 0.0],
+        ),
+        (
+            "bead.mu",
+            vec![|p| p.bead.mu = -1e-9, |p| p.bead.mu = INF],
+            vec![|p| p.bead.mu = 0.0],
+        ),
+        (
+            "wall.kn",
+            vec![|p| p.wall.kn = 0.0],
+            vec![|p| p.wall.kn = 1e-9],
+        ),
+        (
+            "wall.kt",
+            vec![|p| p.wall.kt = -1.0],
+            vec![|p| p.wall.kt = 0.0],
+        ),
+        (
+            "wall.gamma",
+            vec![|p| p.wall.gamma = -1.0],
+            vec![|p| p.wall.gamma = 0.0],
+        ),
+        (
+            "wall.mu",
+            vec![|p| p.wall.mu = -1.0],
+            vec![|p| p.wall.mu = 0.0],
+        ),
+        (
+            "ball.kn",
+            vec![|p| p.ball.kn = 0.0],
+            vec![|p| p.ball.kn = 1e-9],
+        ),
+        (
+            "ball.kt",
+            vec![|p| p.ball.kt = -1.0],
+            vec![|p| p.ball.kt = 0.0],
+        ),
+        (
+            "ball.gamma",
+            vec![|p| p.ball.gamma = -1.0],
+            vec![|p| p.ball.gamma = 0.0],
+        ),
+        (
+            "ball.mu",
+            vec![|p| p.ball.mu = -1.0],
+            vec![|p| p.ball.mu = 0.0],
+        ),
+        (
+            "ball.wall_kn",
+            vec![|p| p.ball.wall_kn = 0.0, |p| p.ball.wall_kn = NAN],
+            vec![|p| p.ball.wall_kn = 1e-9],
+        ),
+        (
+            "ball.wall_kt",
+            vec![|p| p.ball.wall_kt = -1.0, |p| p.ball.wall_kt = INF],
+            vec![|p| p.ball.wall_kt = 0.0],
+        ),
+        (
+            "ball.wall_gamma",
+            vec![|p| p.ball.wall_gamma = -1.0],
+            vec![|p| p.ball.wall_gamma = 0.0],
+        ),
+        (
+            "ball.wall_mu",
+            vec![|p| p.ball.wall_mu = -1.0],
+            vec![|p| p.ball.wall_mu = 0.0],
+        ),
+        (
+            "ball.diameter",
+            vec![|p| p.ball.diameter = 0.0, |p| p.ball.diameter = 0.4],
+            vec![
+                |p| p.ball.diameter = 0.399,
+                |p| {
+                    p.ball.enabled = false;
+                    p.ball.diameter = 0.4
+                },
+                |p| {
+                    p.container.walls = false;
+                    p.ball.diameter = 0.4
+                },
+            ],
+        ),
+        (
+            "ball.mass",
+            vec![|p| p.ball.mass = 0.0],
+            vec![|p| p.ball.mass = 1e-9],
+        ),
+        (
+            "ball.speed",
+            vec![|p| p.ball.speed = -1.0, |p| p.ball.speed = INF],
+            vec![|p| p.ball.speed = 0.0],
+        ),
+        (
+            "ball.gap",
+            vec![|p| p.ball.gap = -1e-9],
+            vec![|p| p.ball.gap = 0.0],
+        ),
+        (
+            "ball.angle",
+            vec![
+                |p| p.ball.angle = 0.0,
+                |p| p.ball.angle = 180.0,
+                |p| p.ball.angle = -10.0,
+                |p| p.ball.angle = 190.0,
+                |p| p.ball.angle = NAN,
+            ],
+            vec![|p| p.ball.angle = 1e-9, |p| p.ball.angle = 179.999],
+        ),
+        (
+            "integrator.dt",
+            vec![|p| p.integrator.dt = 0.0],
+            vec![|p| p.integrator.dt = 1e-9],
+        ),
+        (
+            "neighbor.skin",
+            vec![|p| p.neighbor.skin = 0.0],
+            vec![|p| p.neighbor.skin = 1e-9],
+        ),
+        (
+            "settle.min_time",
+            vec![|p| p.settle.min_time = -1e-9],
+            vec![|p| p.settle.min_time = 0.0],
+        ),
+        (
+            "settle.max_time",
+            vec![|p| p.settle.max_time = p.settle.min_time, |p| {
+                p.settle.max_time = INF
+            }],
+            vec![|p| p.settle.max_time = p.settle.min_time + 1e-9],
+        ),
+        (
+            "settle.ke_threshold",
+            vec![|p| p.settle.ke_threshold = -1.0],
+            vec![|p| p.settle.ke_threshold = 0.0],
+        ),
+        (
+            "settle.delta_threshold",
+            vec![|p| p.settle.delta_threshold = -1.0],
+            vec![|p| p.settle.delta_threshold = 0.0],
+        ),
+        (
+            "settle.window_steps",
+            vec![|p| p.settle.window_steps = 0],
+            vec![|p| p.settle.window_steps = 1],
+        ),
+        (
+            "stop.min_time",
+            vec![|p| p.stop.min_time = -1.0],
+            vec![|p| p.stop.min_time = 0.0],
+        ),
+        (
+            "stop.max_time",
+            vec![|p| p.stop.max_time = 0.0],
+            vec![|p| p.stop.max_time = 1e-9],
+        ),
+        (
+            "stop.ke_threshold",
+            vec![|p| p.stop.ke_threshold = -1.0],
+            vec![|p| p.stop.ke_threshold = 0.0],
+        ),
+        (
+            "stop.delta_threshold",
+            vec![|p| p.stop.delta_threshold = -1.0],
+            vec![|p| p.stop.delta_threshold = 0.0],
+        ),
+        (
+            "stop.window_steps",
+            vec![|p| p.stop.window_steps = 0],
+            vec![|p| p.stop.window_steps = 1],
+        ),
+        (
+            "stop.max_overlap_ratio",
+            vec![
+                |p| p.stop.max_overlap_ratio = 0.0,
+                |p| p.stop.max_overlap_ratio = 1.0001,
+                |p| p.stop.max_overlap_ratio = NAN,
+            ],
+            vec![|p| p.stop.max_overlap_ratio = 1.0, |p| {
+                p.stop.max_overlap_ratio = 1e-9
+            }],
+        ),
+        (
+            "output.sample_every",
+            vec![|p| p.output.sample_every = 0.0],
+            vec![|p| p.output.sample_every = 1e-9],
+        ),
+        (
+            "output.trajectory_every",
+            vec![|p| p.output.trajectory_every = Some(0.0)],
+            vec![|p| p.output.trajectory_every = Some(1e-9)],
+        ),
+    ];
+    for (key, bad, good) in rows {
+        for (k, e) in bad.into_iter().enumerate() {
+            let found = keys(e);
+            assert!(
+                found.iter().any(|f| f == key),
+                "{key}: bad value {k} not refused (found {found:?})"
+            );
+        }
+        for (k, e) in good.into_iter().enumerate() {
+            assert_eq!(
+                keys(e),
+                Vec::<String>::new(),
+                "{key}: legal value {k} refused"
+            );
+        }
+    }
+    // explicit bodies, checked one by one with their index
+    let mut p = Params::default();
+    p.bodies = vec![body(), body(), body(), body()];
+    assert!(validate(&p).is_empty());
+    p.bodies[1].diameter = 0.0;
+    p.bodies[2].mass = -1.0;
+    p.bodies[3].vel = [0.0, NAN, 0.0];
+    p.bodies[0].pos = [INF, 0.0, 0.0];
+    let found: Vec<String> = validate(&p).into_iter().map(|i| i.key).collect();
+    assert_eq!(
+        found,
+        [
+            "bodies.0.pos",
+            "bodies.1.diameter",
+            "bodies.2.mass",
+            "bodies.3.pos"
+        ]
+    );
+}
