@@ -787,3 +787,63 @@ fn coulomb_cap_is_the_mu_of_each_contact_pair() {
     assert!(rel(wa, w_ball) < 0.02, "ball spin {wa} vs {w_ball}");
     assert!(rel(wb, w_bead) < 0.02, "bead spin {wb} vs {w_bead}");
 }
+
+/// Per contact step of bead 1 on bead 2 (equal spheres, no gravity):
+/// (F_n, |F_t|, F_t · v_t of the slip) from bead 1's acceleration.
+fn contact_forces(p: &cannonball::scenario::Params, vn: f64, vt: f64) -> Vec<(f64, f64, f64)> {
+    let (d, m) = (0.02, 0.1);
+    let bodies = [
+        bead(1, [0.0; 3], [0.5 * vn, 0.5 * vt, 0.0], d, m),
+        bead(2, [d + 1e-6, 0.0, 0.0], [-0.5 * vn, -0.5 * vt, 0.0], d, m),
+    ];
+    let mut w = world(p, &bodies);
+    let mut out = Vec::new();
+    for _ in 0..100_000 {
+        // the predicted velocities this step's forces are evaluated with
+        let vrel = w.beads.vp[0] - w.beads.vp[1];
+        w.step();
+        let f = w.beads.a[0] * m;
+        if f.norm() == 0.0 {
+            if !out.is_empty() {
+                break;
+            }
+            continue;
+        }
+        let n = (w.beads.x[0] - w.beads.x[1]).normalize();
+        let ft = f - n * f.dot(&n);
+        let slip = vrel - n * vrel.dot(&n);
+        out.push((f.dot(&n), ft.norm(), ft.dot(&slip)));
+    }
+    out
+}
+
+#[test]
+fn paper_friction_is_kt_xi_against_the_slip() {
+    // SPEC §2: F_t = −k_t ξ t̂, full strength for any real slip. With γ = 0,
+    // F_n = k_n ξ, so |F_t| / F_n = k_t / k_n (here 1.5) at every step, and
+    // F_t opposes the slip; the same for a slip of 1e-11 of the speed (real,
+    // not round-off) at a relative speed of 0.1 m/s.
+    let mut p = bare();
+    p.contact.tangential = Tangential::Paper;
+    p.bead.gamma = 0.0;
+    p.bead.kt = 3e6;
+    p.wall.kt = 7e6;
+    let osc = Oscillator::new(p.bead.kn, 0.0, 0.05);
+    p.integrator.dt = osc.contact_time() / 200.0;
+    let want = p.bead.kt / p.bead.kn;
+    for (vn, vt) in [(0.5, 0.3), (0.1, 1e-12)] {
+        let steps = contact_forces(&p, vn, vt);
+        assert!(steps.len() > 100, "{vn} {vt}: {} steps", steps.len());
+        let peak = steps.iter().map(|s| s.0).fold(0.0, f64::max);
+        for (k, &(fnn, ft, power)) in steps.iter().enumerate() {
+            if fnn > 0.05 * peak {
+                assert!(
+                    (ft / fnn - want).abs() < 1e-6,
+                    "{vn} {vt} step {k}: |F_t|/F_n = {}",
+                    ft / fnn
+                );
+            }
+            assert!(power <= 0.0, "{vn} {vt} step {k}: friction along the slip");
+        }
+    }
+}

@@ -677,3 +677,117 @@ fn ball_candidates_are_redrawn_after_half_a_skin_of_the_balls_own_motion() {
     }
     assert!(touching >= 5, "the two never touched ({touching} steps)");
 }
+
+#[test]
+fn stop_reason_names_are_the_stored_names() {
+    for r in [
+        StopReason::Settled,
+        StopReason::Stagnant,
+        StopReason::Escaped,
+        StopReason::TimeLimit,
+        StopReason::Unstable,
+    ] {
+        assert_eq!(serde_json::to_value(r).unwrap(), r.name(), "{r:?}");
+    }
+}
+
+#[test]
+fn zero_thresholds_never_fire_on_a_body_at_rest() {
+    // KE = 0 exactly and unchanged: "below 0" and "changed by less than 0"
+    // are both false, so each phase runs to its time limit.
+    let mut p = common::bare();
+    p.bodies = vec![cannonball::scenario::params::BodySpec {
+        pos: [0.0; 3],
+        vel: [0.0; 3],
+        diameter: 0.02,
+        mass: 0.1,
+        material: cannonball::scenario::params::Material::Bead,
+    }];
+    p.settle.enabled = true;
+    (p.settle.min_time, p.settle.max_time) = (0.0, 0.003);
+    (p.settle.ke_threshold, p.settle.delta_threshold) = (0.0, 0.0);
+    (p.stop.min_time, p.stop.max_time) = (0.0, 0.002);
+    (p.stop.ke_threshold, p.stop.delta_threshold) = (0.0, 0.0);
+    let (out, _, _) = simulate(&p, None, &mut Collect::default()).unwrap();
+    let (settle, shot) = (out.settle.unwrap(), out.shot.unwrap());
+    assert_eq!((settle.reason, settle.steps), (StopReason::TimeLimit, 300));
+    assert_eq!((shot.reason, shot.steps), (StopReason::TimeLimit, 200));
+}
+
+/// A sink that records every call.
+#[derive(Default)]
+struct Record {
+    samples: Vec<cannonball::engine::Sample>,
+    frames: Vec<(Phase, f64, usize)>,
+    progress: Vec<(Phase, f64)>,
+}
+
+impl cannonball::engine::Sink for Record {
+    fn sample(&mut self, s: &cannonball::engine::Sample) {
+        self.samples.push(*s);
+    }
+    fn frame(&mut self, phase: Phase, w: &cannonball::engine::World) {
+        self.frames.push((phase, w.time, w.len()));
+    }
+    fn progress(&mut self, phase: Phase, t: f64) {
+        self.progress.push((phase, t));
+    }
+}
+
+#[test]
+fn a_run_reports_samples_frames_progress_and_its_work() {
+    // 300 beads settled for 0.05 s then shot for 0.03 s (both capped):
+    // the sink sees every sample, a frame every 10 ms and a progress call at
+    // every rule check (every 100 steps); the particle-steps are steps ×
+    // bodies per phase; the prepared bed keeps the settle samples it sent.
+    let mut p = small(6);
+    p.settle.max_time = 0.05;
+    p.stop.max_time = 0.03;
+    (p.settle.ke_threshold, p.settle.delta_threshold) = (0.0, 0.0);
+    (p.stop.ke_threshold, p.stop.delta_threshold) = (0.0, 0.0);
+    p.output.trajectory_every = Some(0.01);
+    let mut r = Record::default();
+    let (out, prepared, w) = simulate(&p, None, &mut r).unwrap();
+    let (settle, shot) = (out.settle.unwrap(), out.shot.unwrap());
+    assert_eq!((settle.steps, shot.steps), (5000, 3000));
+    assert_eq!(w.len(), 301);
+    assert_eq!(out.particle_steps, 5000 * 300 + 3000 * 301);
+    assert_eq!(prepared.particle_steps, 5000 * 300);
+    let of = |ph: Phase| {
+        r.samples
+            .iter()
+            .filter(|s| s.phase == ph)
+            .copied()
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(of(Phase::Settle).len(), 51);
+    assert_eq!(of(Phase::Shot).len(), 31);
+    assert_eq!(prepared.samples, of(Phase::Settle));
+    let frames: Vec<(Phase, usize)> = r.frames.iter().map(|f| (f.0, f.2)).collect();
+    let mut want = vec![(Phase::Settle, 300); 6];
+    want.extend(vec![(Phase::Shot, 301); 4]);
+    assert_eq!(frames, want);
+    let checks = |ph: Phase| r.progress.iter().filter(|x| x.0 == ph).count();
+    assert_eq!((checks(Phase::Settle), checks(Phase::Shot)), (50, 30));
+    assert!(prepared.wall_time_s > 0.0);
+}
+
+#[test]
+fn an_empty_scene_is_an_error_and_a_ball_alone_is_a_scene() {
+    let mut p = common::bare();
+    p.bed.count = 0;
+    let e = simulate(&p, None, &mut Collect::default()).unwrap_err();
+    assert!(matches!(e, cannonball::engine::EngineError::Empty), "{e}");
+    // a ball and no beads: no settle, the ball falls
+    p.ball.enabled = true;
+    p.settle.enabled = true;
+    p.gravity.vector = [0.0, 0.0, -9.81];
+    p.ball.speed = 0.0;
+    p.stop.max_time = 0.01;
+    let mut c = Collect::default();
+    let (out, _, w) = simulate(&p, None, &mut c).unwrap();
+    assert!(out.settle.is_none(), "no beads, nothing to settle");
+    assert_eq!((w.beads.len(), w.large.len()), (0, 1));
+    let last = c.samples.last().unwrap().obs.ball.unwrap();
+    assert!((last.speed - 9.81 * 0.01).abs() < 1e-9, "{last:?}");
+}

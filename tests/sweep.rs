@@ -1075,3 +1075,261 @@ fn validate_refuses_each_bad_value_and_accepts_its_boundary() {
         ]
     );
 }
+
+/// The values of the only axis of `spec` (`"KEY" = SPEC` in `[sweep]`).
+fn axis_of(key: &str, spec: &str) -> Result<Vec<serde_json::Value>, String> {
+    let text = format!("name = 'x'\n[sweep]\n\"{key}\" = {spec}\n");
+    let s = sc(&text).map_err(|e| e.to_string())?;
+    let a = plan::axes(&s).map_err(|e| e.to_string())?;
+    assert_eq!(a.len(), 1);
+    Ok(a[0].values.iter().map(|v| v[0].clone()).collect())
+}
+
+fn floats(v: &[serde_json::Value]) -> Vec<f64> {
+    v.iter().map(|x| x.as_f64().unwrap()).collect()
+}
+
+#[test]
+fn axis_specs_expand_to_exact_values() {
+    // linspace: ends exact, interior a + (b − a) i / (n − 1)
+    let v = floats(&axis_of("bead.mu", "{ linspace = [0.1, 0.9, 5] }").unwrap());
+    assert_eq!(
+        v,
+        [
+            0.1,
+            0.1 + 0.8 * 0.25,
+            0.1 + 0.8 * 0.5,
+            0.1 + 0.8 * 0.75,
+            0.9
+        ]
+    );
+    assert_eq!(
+        floats(&axis_of("bead.mu", "{ linspace = [0.3, 0.9, 1] }").unwrap()),
+        [0.3]
+    );
+    assert_eq!(
+        floats(&axis_of("bead.mu", "{ linspace = [0.3, 0.9, 2] }").unwrap()),
+        [0.3, 0.9]
+    );
+    for bad in [
+        "{ linspace = [0.3, 0.9, 0] }",
+        "{ linspace = [0.3, 0.9, -2] }",
+    ] {
+        let e = axis_of("bead.mu", bad).unwrap_err();
+        assert!(
+            e.contains("s.toml:3:") && (e.contains("empty") || e.contains("integer n")),
+            "{bad}: {e}"
+        );
+    }
+    for bad in [
+        "{ linspace = [0.3, 0.9] }",
+        "{ linspace = ['a', 0.9, 3] }",
+        "{ linspace = [0.3, 0.9, 2.5] }",
+    ] {
+        let e = axis_of("bead.mu", bad).unwrap_err();
+        assert!(e.contains("[a, b, n]"), "{bad}: {e}");
+    }
+    // logspace: ends exact, interior exp(ln a + (ln b − ln a) i / (n − 1))
+    let v = floats(&axis_of("bead.kn", "{ logspace = [1e3, 1e7, 5] }").unwrap());
+    assert_eq!((v[0], v[4], v.len()), (1e3, 1e7, 5));
+    for (k, x) in v.iter().enumerate() {
+        let want = 10f64.powi(3 + k as i32);
+        assert!(((x - want) / want).abs() < 1e-12, "{k}: {x} vs {want}");
+    }
+    assert_eq!(
+        floats(&axis_of("bead.kn", "{ logspace = [2e5, 8e5, 1] }").unwrap()),
+        [2e5]
+    );
+    assert_eq!(
+        floats(&axis_of("bead.kn", "{ logspace = [2e5, 8e5, 2] }").unwrap()),
+        [2e5, 8e5]
+    );
+    for bad in [
+        "{ logspace = [0, 1e6, 3] }",
+        "{ logspace = [1e3, -1e6, 3] }",
+        "{ logspace = [-1e3, 1e6, 3] }",
+    ] {
+        let e = axis_of("bead.kn", bad).unwrap_err();
+        assert!(e.contains("bounds must be > 0"), "{bad}: {e}");
+    }
+    // ranges: `to` included up to round-off, floats as from + step i
+    let v = floats(&axis_of("bead.mu", "{ from = 0.1, to = 0.3, step = 0.1 }").unwrap());
+    assert_eq!(v, [0.1, 0.1 + 0.1, 0.1 + 0.1 * 2.0]);
+    let v = axis_of("bed.count", "{ from = 10, to = 40, step = 15 }").unwrap();
+    assert_eq!(
+        v,
+        [
+            serde_json::json!(10),
+            serde_json::json!(25),
+            serde_json::json!(40)
+        ]
+    );
+    assert!(v.iter().all(|x| x.is_i64()), "integer ranges stay integers");
+    let v = axis_of("bead.gamma", "{ from = 100, to = 101, step = 0.5 }").unwrap();
+    assert_eq!(floats(&v), [100.0, 100.5, 101.0]);
+    assert!(v.iter().all(|x| x.is_f64()), "a float step gives floats");
+    assert_eq!(
+        floats(&axis_of("bead.mu", "{ from = 0.2, to = 0.2, step = 1 }").unwrap()),
+        [0.2]
+    );
+    for bad in [
+        "{ from = 1, to = 2, step = 0 }",
+        "{ from = 1, to = 2, step = -1 }",
+        "{ from = 1, to = 2, step = nan }",
+        "{ from = inf, to = 2, step = 1 }",
+        "{ from = 1, to = -inf, step = 1 }",
+    ] {
+        let e = axis_of("bead.mu", bad).unwrap_err();
+        assert!(e.contains("step must be > 0"), "{bad}: {e}");
+    }
+    for bad in [
+        "{ from = 1, to = 2 }",
+        "{ to = 2, step = 1 }",
+        "{ from = 1, step = 1 }",
+    ] {
+        let e = axis_of("bead.mu", bad).unwrap_err();
+        assert!(e.contains("needs numbers from, to and step"), "{bad}: {e}");
+    }
+    // a table without a spec key is a nested table of axes
+    let e = axis_of("bead.mu", "{ every = 3 }").unwrap_err();
+    assert!(e.contains("unknown sweep axis `bead.mu.every`"), "{e}");
+    let e = axis_of("bead.mu", "0.5").unwrap_err();
+    assert!(
+        e.contains("expected a list of values or a range table"),
+        "{e}"
+    );
+    // strings and booleans pass through lists
+    let v = axis_of("contact.tangential", "['paper', 'coulomb']").unwrap();
+    assert_eq!(
+        v,
+        [serde_json::json!("paper"), serde_json::json!("coulomb")]
+    );
+}
+
+#[test]
+fn sweep_tables_nest_zip_and_refuse_repeats() {
+    // a spec table under a nested table is one axis, not more nesting
+    let s = sc("name='x'\n[sweep.bead]\ngamma = { from = 100, to = 200, step = 50 }\nmu = [0.1]\n")
+        .unwrap();
+    let a = plan::axes(&s).unwrap();
+    let keys: Vec<&str> = a.iter().map(|a| a.keys[0].as_str()).collect();
+    assert_eq!(keys, ["bead.gamma", "bead.mu"]);
+    assert_eq!(a[0].values.len(), 3);
+    // one zip group written as a table (not an array of tables)
+    let s = sc("name='x'\n[sweep.zip]\n\"bed.d_lo\" = [0.01, 0.02]\n\"bed.d_hi\" = [0.02, 0.03]\n")
+        .unwrap();
+    let a = plan::axes(&s).unwrap();
+    assert_eq!((a.len(), a[0].keys.len(), a[0].values.len()), (1, 2, 2));
+    for (text, want) in [
+        // the same key as an axis and in a zip group, or twice by spelling
+        (
+            "name='x'\n[sweep]\n\"bed.d_lo\" = [0.01]\n[[sweep.zip]]\n\"bed.d_lo\" = [0.01]\n\"bed.d_hi\" = [0.03]\n",
+            "given twice",
+        ),
+        (
+            "name='x'\n[sweep]\n\"ball.angle\" = [80]\n[sweep.ball]\nangle = [85]\n",
+            "given twice",
+        ),
+        ("name='x'\n[[sweep.zip]]\n", "empty"),
+        ("name='x'\n[sweep]\nzip = 3\n", "[[sweep.zip]] tables"),
+        ("name='x'\n[sweep]\nzip = [3]\n", "[[sweep.zip]] tables"),
+    ] {
+        let e = err(text);
+        assert!(e.contains(want), "{text}: {e}");
+    }
+    // unknown keys: a hint for near misses only
+    let e = err("name='x'\n[sweep]\n\"ball.angel\" = [80]\n");
+    assert!(e.contains("did you mean `ball.angle`"), "{e}");
+    let e = err("name='x'\n[sweep]\n\"completely.unrelated\" = [1]\n");
+    assert!(
+        e.contains("unknown sweep axis") && !e.contains("did you mean"),
+        "{e}"
+    );
+}
+
+#[test]
+fn sweep_points_validate_name_their_axis_and_keep_integers() {
+    // the invalid value is on the second axis: its line is named
+    let e = err("name='x'\n[sweep]\n\"ball.angle\" = [80, 90]\n\"bead.gamma\" = [100, -5]\n");
+    assert!(
+        e.contains("s.toml:4:") && e.contains("bead.gamma") && e.contains("point 1"),
+        "{e}"
+    );
+    // a float that is an integer fills an integer key; a fraction cannot
+    let s = sc("name='x'\n[sweep]\n\"bed.count\" = [100.0, 200.0]\n").unwrap();
+    let p = expand(&s).unwrap();
+    assert_eq!(p.runs[1].params.bed.count, 200);
+    let e = err("name='x'\n[sweep]\n\"bed.count\" = [100.5]\n");
+    assert!(
+        e.contains("sweep point 0") && e.contains("s.toml:3:"),
+        "{e}"
+    );
+    // the error carries the offending line as a snippet
+    let e = err("name='x'\n[sweep]\n\"bed.count\" = [100.5]\n");
+    assert!(e.contains("3 | \"bed.count\" = [100.5]"), "{e}");
+}
+
+#[test]
+fn plan_tables_records_and_bed_keys() {
+    let s = sc(r#"
+name = "t"
+repetitions = 2
+[sweep]
+"contact.tangential" = ["paper", "coulomb"]
+[[sweep.zip]]
+"bed.d_lo" = [0.01, 0.02]
+"bed.d_hi" = [0.02, 0.03]
+"#)
+    .unwrap();
+    let p = expand(&s).unwrap();
+    assert_eq!(p.runs.len(), 8);
+    // strings are written unquoted
+    assert_eq!(plan::value_text(&serde_json::json!("paper")), "paper");
+    assert_eq!(plan::value_text(&serde_json::json!(0.5)), "0.5");
+    let csv = p.csv();
+    let row = csv.lines().nth(1).unwrap();
+    assert_eq!(p.columns(), ["contact.tangential", "bed.d_hi", "bed.d_lo"]);
+    assert!(row.ends_with(",paper,0.02,0.01"), "{row}");
+    let rec = p.record(3, 7, Some(1.5));
+    let zips: Vec<Option<Vec<String>>> = rec.axes.iter().map(|a| a.zip_group.clone()).collect();
+    let pair = Some(vec!["bed.d_hi".to_string(), "bed.d_lo".to_string()]);
+    assert_eq!(zips, [None, pair.clone(), pair]);
+    assert_eq!(
+        (rec.points, rec.repetitions, rec.runs, rec.beds),
+        (4, 2, 8, 8)
+    );
+    assert_eq!(
+        (rec.threads, rec.started_unix, rec.wall_time_s),
+        (3, 7, Some(1.5))
+    );
+    assert_eq!(
+        rec.axes[0].values,
+        [serde_json::json!("paper"), serde_json::json!("coulomb")]
+    );
+    // the bed key: what settling reads, and nothing else
+    let key = |text: &str| plan::bed_key(&sc(text).unwrap().params);
+    let base = "name='b'\n[[bodies]]\npos = [0.1, 0.1, 0.1]\ndiameter = 0.02\nmass = 0.1\n";
+    assert!(key(base).is_some());
+    assert_eq!(
+        key(base),
+        key(&format!("{base}[ball]\nangle = 80\nkn = 1e6\n"))
+    );
+    assert_ne!(key(base), key(&format!("{base}[settle]\nmin_time = 0.3\n")));
+    assert_ne!(
+        key(base),
+        key(&format!("{base}[stop]\nmax_overlap_ratio = 0.3\n"))
+    );
+    assert_eq!(key(base), key(&format!("{base}[stop]\nmax_time = 9.0\n")));
+    assert_eq!(
+        key(&format!("{base}[output]\ntrajectory_every = 0.01\n")),
+        None
+    );
+    // with a ball among the bodies, the ball's parameters shape the settle
+    let with_ball = format!(
+        "{base}[[bodies]]\npos = [0.2, 0.2, 0.3]\ndiameter = 0.1\nmass = 1.0\nmaterial = 'ball'\n"
+    );
+    assert_ne!(
+        key(&with_ball),
+        key(&format!("{with_ball}[ball]\nkn = 1e6\n"))
+    );
+}
