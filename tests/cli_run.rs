@@ -285,6 +285,9 @@ fn an_unstable_run_is_flagged_and_stores_no_blow_up() {
     // the series sampled every step, so the stored series can be held to
     // "ends where the guard fired": with the default window of 100 steps
     // the guard fires only at the window's end (see the report of issue 9).
+    // The preflight refuses such a scene, so it runs with --allow-unstable;
+    // the energy-gain guard is set out of reach so that this test holds the
+    // overlap guard (tests/numerics.rs holds the energy guard).
     std::fs::write(
         d.join("u.toml"),
         r#"
@@ -305,12 +308,16 @@ dt = 4e-4
 min_time = 0.05
 max_time = 0.3
 window_steps = 1
+max_energy_gain = 10.0
 [output]
 sample_every = 4e-4
 "#,
     )
     .unwrap();
-    let out = cb(&["run", "u.toml", "--out", "u"], &d);
+    let refused = cb(&["run", "u.toml", "--out", "u"], &d);
+    assert_eq!(refused.status.code(), Some(2), "{refused:?}");
+    assert!(!d.join("u").exists(), "a refused run writes nothing");
+    let out = cb(&["run", "u.toml", "--out", "u", "--allow-unstable"], &d);
     assert_eq!(out.status.code(), Some(1), "{out:?}");
     let run = d.join("u");
     let meta = meta_of(&run);
@@ -367,7 +374,7 @@ mass = 0.1
 "#,
     )
     .unwrap();
-    let out = cb(&["run", "nan.toml", "--out", "nan"], &d);
+    let out = cb(&["run", "nan.toml", "--out", "nan", "--allow-unstable"], &d);
     assert_eq!(out.status.code(), Some(1), "{out:?}");
     let meta = meta_of(&d.join("nan"));
     assert_eq!(meta["status"], "unstable", "{meta}");
@@ -738,7 +745,7 @@ fn a_bed_file_without_masses_takes_the_mass_rule() {
     .unwrap();
     std::fs::write(
         d.join("m.toml"),
-        "name = \"m\"\n[box]\nside = 0.12\n[bed]\nfile = \"bed.xyz\"\nmass_rule = \"density\"\ndensity = 1000.0\n[ball]\nenabled = false\n[settle]\nenabled = false\n[stop]\nmax_time = 0.002\n",
+        "name = \"m\"\n[box]\nside = 0.12\n[bed]\nfile = \"bed.xyz\"\nmass_rule = \"density\"\ndensity = 1000.0\n[integrator]\ndt = 2e-7\n[ball]\nenabled = false\n[settle]\nenabled = false\n[stop]\nmax_time = 0.002\n",
     )
     .unwrap();
     let out = cb(&["run", "m.toml", "--out", "m"], &d);

@@ -280,10 +280,11 @@ fn escaped_bodies_stop_the_run_and_are_flagged() {
 #[test]
 fn unstable_time_step_is_caught_by_the_guard() {
     // dt = 4e-4 s, 40 times the paper's: ω0 dt ≈ 2.7 > 2 for the lightest
-    // bead pair, so the bed blows up at once. The overlap guard must stop the
-    // shot at its first check (one window, 100 steps); an escape or a
-    // time limit would mean the guard did not fire. (`tests/cli_run.rs`
-    // checks what such a run stores.)
+    // bead pair, so the bed blows up at once. A runtime guard must stop the
+    // shot within its first window (100 steps): the energy-gain guard at a
+    // sample (the mechanical energy rose above its start), or the overlap
+    // guard at the window's check; an escape or a time limit would mean no
+    // guard fired. (`tests/cli_run.rs` checks what such a run stores.)
     let mut p = small(2);
     p.integrator.dt = 4e-4;
     p.settle.enabled = false;
@@ -292,10 +293,12 @@ fn unstable_time_step_is_caught_by_the_guard() {
     let last = out.shot.unwrap();
     assert_eq!(last.reason, StopReason::Unstable, "{last:?}");
     assert!(
-        last.detail.contains("overlap reached") && last.detail.contains("stop.max_overlap_ratio"),
+        last.detail.contains("overlap reached") && last.detail.contains("stop.max_overlap_ratio")
+            || last.detail.contains("mechanical energy rose")
+                && last.detail.contains("stop.max_energy_gain"),
         "{last:?}"
     );
-    assert_eq!(last.steps, p.stop.window_steps as u64, "{last:?}");
+    assert!(last.steps <= p.stop.window_steps as u64, "{last:?}");
     assert!(
         c.samples.iter().all(|s| s.obs.kinetic_energy.is_finite()),
         "no NaN is stored"

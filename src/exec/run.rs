@@ -32,6 +32,8 @@ pub fn bed_from_file(p: &Params) -> Result<Option<Vec<BodyInit>>, xyz::XyzError>
 struct RunSink<'a> {
     samples: Vec<Sample>,
     trajectory: Option<std::io::BufWriter<std::fs::File>>,
+    /// No frames after this phase time (`output.trajectory_until`).
+    trajectory_until: Option<f64>,
     side: f64,
     progress: &'a mut dyn FnMut(Phase, f64),
 }
@@ -41,6 +43,12 @@ impl Sink for RunSink<'_> {
         self.samples.push(*s);
     }
     fn frame(&mut self, phase: Phase, w: &World) {
+        if self
+            .trajectory_until
+            .is_some_and(|u| w.time > u * (1.0 + 1e-12))
+        {
+            return;
+        }
         if let Some(f) = &mut self.trajectory {
             let mut all = w.beads.to_init(Material::Bead);
             all.extend(w.large.to_init(Material::Ball));
@@ -60,6 +68,74 @@ fn model_name(p: &Params) -> String {
         p.contact.tangential, p.contact.clamp, p.integrator.scheme, p.integrator.dt
     )
     .to_lowercase()
+}
+
+/// The preflight of `p` as stored with its run (the bed read when it comes
+/// from a file; this machine's throughput for the estimate).
+pub fn preflight_of(p: &Params) -> crate::engine::preflight::Preflight {
+    let bed = bed_from_file(p).ok().flatten();
+    let (rate, source) = crate::bench::machine_throughput();
+    crate::engine::preflight::preflight(p, bed.as_deref(), (rate, &source))
+}
+
+/// Store a run that the preflight refused: its `config.toml` and a
+/// `meta.json` with status `refused`, the reasons and the table. A folder
+/// already at `dest` (a run stored earlier, refused or not) is left as it is.
+pub fn store_refused(
+    p: &Params,
+    dest: &Path,
+    pf: &crate::engine::preflight::Preflight,
+    why: &[String],
+) -> Result<(), ExecError> {
+    if dest.exists() {
+        return Ok(());
+    }
+    let w = RunWriter::begin(dest)?;
+    let res = (|| -> Result<(), ExecError> {
+        let config = toml::to_string(p).map_err(|e| StoreError::Other(e.to_string()))?;
+        store::write_atomic(&w.path("config.toml"), config.as_bytes())?;
+        let meta = Meta {
+            run_id: store::run_id(p),
+            name: p.name.clone(),
+            status: Status::Refused,
+            stop_reason: None,
+            detail: why.join("; "),
+            settle: None,
+            settled: None,
+            shot: None,
+            seed: p.seed,
+            bodies: pf.bodies,
+            steps: 0,
+            particle_steps: 0,
+            wall_time_s: 0.0,
+            particle_steps_per_second: 0.0,
+            threads: 0,
+            model: model_name(p),
+            crate_version: env!("CARGO_PKG_VERSION").into(),
+            created_unix: store::now_unix(),
+            bed_key: crate::plan::bed_key(p),
+            bed_cached: false,
+            settle_wall_time_s: None,
+            git: store::GitState::current(),
+            preflight: Some(pf.clone()),
+            max_energy_residual: None,
+            max_energy_residual_ratio: None,
+        };
+        let json =
+            serde_json::to_string_pretty(&meta).map_err(|e| StoreError::Other(e.to_string()))?;
+        store::write_atomic(&w.path("meta.json"), json.as_bytes())?;
+        Ok(())
+    })();
+    match res {
+        Ok(()) => {
+            w.commit()?;
+            Ok(())
+        }
+        Err(e) => {
+            w.abort();
+            Err(e)
+        }
+    }
 }
 
 /// Run `p` and store it at `dest` (which must not hold a run yet). Engine
@@ -156,6 +232,7 @@ fn run_into(
     let mut sink = RunSink {
         samples: Vec::new(),
         trajectory,
+        trajectory_until: p.output.trajectory_until,
         side: p.container.side,
         progress,
     };
@@ -203,6 +280,9 @@ fn run_into(
             BedSource::Compute => None,
         },
         git: store::GitState::current(),
+        preflight: Some(preflight_of(p)),
+        max_energy_residual: None,
+        max_energy_residual_ratio: None,
     };
     match result {
         Err(e) => {
@@ -213,6 +293,11 @@ fn run_into(
             meta.status = last.map_or(Status::Done, Status::from_outcome);
             meta.stop_reason = last.map(|o| o.reason);
             meta.detail = last.map(|o| o.detail.clone()).unwrap_or_default();
+            let phases = || outcome.settle.iter().chain(outcome.shot.iter());
+            meta.max_energy_residual = phases().map(|o| o.max_energy_residual).reduce(f64::max);
+            meta.max_energy_residual_ratio = phases()
+                .map(|o| o.max_energy_residual_ratio)
+                .reduce(f64::max);
             meta.settled = outcome
                 .settle
                 .as_ref()

@@ -51,6 +51,8 @@ pub enum Status {
     Unstable,
     /// The run raised an error.
     Failed,
+    /// The preflight refused the run before it ran (`sweep --skip-unstable`).
+    Refused,
 }
 
 impl Status {
@@ -69,6 +71,7 @@ impl Status {
             Status::TimeLimit => "time_limit",
             Status::Unstable => "unstable",
             Status::Failed => "failed",
+            Status::Refused => "refused",
         }
     }
 }
@@ -116,6 +119,15 @@ pub struct Meta {
     /// run ran; `None` outside a git checkout.
     #[serde(default)]
     pub git: Option<GitState>,
+    /// `cannonball check`'s table of the run, computed before it ran.
+    #[serde(default)]
+    pub preflight: Option<crate::engine::preflight::Preflight>,
+    /// Largest |energy residual| over the phases [J], and as a fraction of
+    /// the energy in play (see `engine::run::EnergyBook`).
+    #[serde(default)]
+    pub max_energy_residual: Option<f64>,
+    #[serde(default)]
+    pub max_energy_residual_ratio: Option<f64>,
 }
 
 /// The commit of a git checkout, and whether tracked files differed from it.
@@ -439,6 +451,9 @@ mod tests {
                 time: 0.4123,
                 steps: 41230,
                 detail: "x".into(),
+                max_energy_residual: 0.125,
+                max_energy_residual_ratio: 1.0 / 3.0,
+                max_energy_gain_ratio: 0.0,
             }),
             settled: Some(true),
             shot: None,
@@ -456,6 +471,9 @@ mod tests {
             bed_cached: true,
             settle_wall_time_s: Some(0.5),
             git,
+            preflight: None,
+            max_energy_residual: Some(0.1 + 0.2),
+            max_energy_residual_ratio: Some(0.01),
         }
     }
 
@@ -473,6 +491,24 @@ mod tests {
             let back: Meta = serde_json::from_str(&text).unwrap();
             assert_eq!(back, m);
         }
+        // With the preflight table: serde_json's float parsing is not
+        // guaranteed to the last bit, so the table is compared as it reads
+        // back (its text is stable after one round trip) and by its verdicts.
+        let mut m = meta(None);
+        m.preflight = Some(crate::engine::preflight::preflight(
+            &crate::scenario::Params::default(),
+            None,
+            (1.5e7, "test"),
+        ));
+        let once: Meta = serde_json::from_str(&serde_json::to_string(&m).unwrap()).unwrap();
+        let twice: Meta = serde_json::from_str(&serde_json::to_string(&once).unwrap()).unwrap();
+        assert_eq!(once, twice);
+        let (a, b) = (m.preflight.unwrap(), once.preflight.unwrap());
+        assert_eq!(a.verdict, b.verdict);
+        assert_eq!(a.rows.len(), b.rows.len());
+        assert!(a.rows.iter().zip(&b.rows).all(|(x, y)| x.pair == y.pair
+            && x.verdict == y.verdict
+            && (x.omega0 - y.omega0).abs() <= 1e-12 * x.omega0));
         // A meta.json written before the commit was recorded still reads.
         let mut v = serde_json::to_value(meta(None)).unwrap();
         v.as_object_mut().unwrap().remove("git");
