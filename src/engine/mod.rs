@@ -16,6 +16,7 @@ pub mod preflight;
 pub mod probe;
 pub mod run;
 pub mod schedule;
+pub mod study;
 pub mod walls;
 pub mod world;
 
