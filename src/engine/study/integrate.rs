@@ -1,11 +1,13 @@
 //! The study's Beeman variant (`BeemanIntegrator.kt`), per body:
 //!
-//!     a      = F(r, v; neighbours at t) / m                 (fresh each step)
-//!     r(t+dt) = r + v dt + (2/3) a dt² − (1/3) a_prev dt²   (SPEC §3: −1/6)
-//!     v_p    = v + (3/2) a dt − (1/2) a_prev dt
-//!     a_p    = F(r(t+dt), v_p; neighbours at t) / m          (their old states)
-//!     v(t+dt) = v + (1/3) a_p dt + (5/6) a dt − (1/6) a_prev dt
-//!     a_prev ← a
+//! ```text
+//! a      = F(r, v; neighbours at t) / m                 (fresh each step)
+//! r(t+dt) = r + v dt + (2/3) a dt² − (1/3) a_prev dt²   (SPEC §3: −1/6)
+//! v_p    = v + (3/2) a dt − (1/2) a_prev dt
+//! a_p    = F(r(t+dt), v_p; neighbours at t) / m          (their old states)
+//! v(t+dt) = v + (1/3) a_p dt + (5/6) a dt − (1/6) a_prev dt
+//! a_prev ← a
+//! ```
 //!
 //! Start-up (each phase): a_prev = 0 for a body at rest (v = 0 exactly); for
 //! a moving one, the force on the state one step back as the study's code
