@@ -17,6 +17,7 @@ pub mod probe;
 pub mod run;
 pub mod schedule;
 pub mod snapshot;
+pub mod study;
 pub mod walls;
 pub mod world;
 

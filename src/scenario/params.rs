@@ -19,6 +19,13 @@ pub struct Params {
     pub description: String,
     /// Seed of every random number of the run (bed generation). Default 1.
     pub seed: u64,
+    /// Which model runs: "default" (SPEC §2–4, the corrected model) or
+    /// "study-code" (the study's code as it computed, defects included:
+    /// see [`Profile`]). A profile is a set of sub-models and defaults
+    /// chosen when the scene is assembled. Not written when "default", so
+    /// the run ids of default runs are those they always had.
+    #[serde(skip_serializing_if = "Profile::is_default")]
+    pub profile: Profile,
     /// The container.
     #[serde(rename = "box")]
     pub container: BoxParams,
@@ -57,6 +64,7 @@ impl Default for Params {
             name: "run".into(),
             description: String::new(),
             seed: 1,
+            profile: Profile::Default,
             container: BoxParams::default(),
             gravity: Gravity::default(),
             bed: Bed::default(),
@@ -76,6 +84,24 @@ impl Default for Params {
 }
 
 impl Params {
+    /// The built-in defaults of a profile: those of the default profile,
+    /// with what [`Profile::StudyCode`] changes (see there).
+    pub fn defaults_for(profile: Profile) -> Self {
+        let mut p = Params {
+            profile,
+            ..Params::default()
+        };
+        if profile == Profile::StudyCode {
+            // The study's code (`Main.kt`, `CannonballSystem.kt`): dt =
+            // 5e-5 s; settle capped at 0.7 s; the shot's stagnation window
+            // 1000 steps.
+            p.integrator.dt = 5e-5;
+            p.settle.max_time = 0.7;
+            p.stop.window_steps = 1000;
+        }
+        p
+    }
+
     /// The defaults with every optional key set, so that serializing it
     /// lists every key a scenario may give (sweep axes are checked
     /// against it).
@@ -89,6 +115,43 @@ impl Params {
         p.output.trajectory_every = Some(1.0);
         p.output.trajectory_until = Some(1.0);
         p
+    }
+}
+
+/// The model a run computes.
+///
+/// `study-code` is the study's own code as it ran (SPEC §7 lists what it got
+/// wrong), so that its published figures can be reproduced and set beside
+/// the corrected model's: walls whose dashpot has the wrong sign (it feeds
+/// energy in); ball–bead forces from each body's own k_n, k_t, γ, with the
+/// ball's k_n and k_t swapped (no third law); no rotation, the paper's sign
+/// friction; the study's Beeman variant (−1/3 a_prev in the position, the
+/// force on each body from its predicted state against its neighbours' old
+/// states, the study's start-up of a_prev); its stop rules (stagnation
+/// against the mean of the last `window_steps` kinetic energies, checked
+/// every step; escape when |x| or |y| exceeds 3 W); and its defaults
+/// ([`Params::defaults_for`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+pub enum Profile {
+    /// The corrected model of SPEC §2–4.
+    #[default]
+    #[serde(rename = "default")]
+    Default,
+    /// The study's code as it computed (SPEC §7's defects included).
+    #[serde(rename = "study-code")]
+    StudyCode,
+}
+
+impl Profile {
+    pub fn is_default(&self) -> bool {
+        *self == Profile::Default
+    }
+    /// The name used in scenario files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Profile::Default => "default",
+            Profile::StudyCode => "study-code",
+        }
     }
 }
 
@@ -556,12 +619,14 @@ pub struct Stop {
     /// dissipated − its start, `energy_residual` in the series) as a
     /// multiple of the energy in play (what moved: the largest kinetic +
     /// elastic energy plus the largest change of potential energy), > 0.
-    /// Default 100: a gross failure of the balance, as when an unstable
+    /// Default 1000: a gross failure of the balance, as when an unstable
     /// step pumps energy in that the dashpots burn (a resting column at
     /// 1.1 times its limit reaches 1e5 within 1e5 steps). The paper's sign
-    /// friction alone gives O(dt) residuals of a few times the energy in
-    /// play (quick.toml at dt = 1e-5: 1.0 in the settle, 6.4 in the shot),
-    /// so tighter values suit scenes without it.
+    /// friction alone gives O(dt) residuals of several times the energy in
+    /// play (quick.toml at dt = 1e-5: 1.0 in the settle, 6.4 in the shot;
+    /// stiff.toml's k_n = 2e8 N/m at 0.9 of the limit: up to 150, in runs
+    /// whose mechanical energy never rose), so tighter values suit scenes
+    /// without it.
     pub max_energy_residual: f64,
 }
 
@@ -575,7 +640,7 @@ impl Default for Stop {
             window_steps: 100,
             max_overlap_ratio: 0.5,
             max_energy_gain: None,
-            max_energy_residual: 100.0,
+            max_energy_residual: 1000.0,
         }
     }
 }

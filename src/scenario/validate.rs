@@ -1,7 +1,7 @@
 //! Physical sense of a parameter set, checked before anything runs. Each
 //! finding names the key, the value and the legal range.
 
-use super::params::Params;
+use super::params::{Params, Profile, Scheme, Tangential};
 
 /// Characters a scenario name may hold besides letters and digits.
 const NAME_PUNCT: &str = "-_.+=@,";
@@ -264,6 +264,36 @@ pub fn validate(p: &Params) -> Vec<Invalid> {
             "must be in (0, 10] (a fraction of the energy in play)",
         );
     }
+    if p.profile == Profile::StudyCode {
+        // The study's code had one model: these keys have no other value there.
+        let why = "must be the study's under profile = \"study-code\"";
+        check(
+            p.contact.tangential == Tangential::Paper,
+            "contact.tangential",
+            format!("{:?}", p.contact.tangential).to_lowercase(),
+            &format!("{why}: \"paper\" (sign friction, no rotation)"),
+        );
+        check(
+            !p.contact.clamp,
+            "contact.clamp",
+            p.contact.clamp.to_string(),
+            &format!("{why}: false (the linear dashpot, unclamped)"),
+        );
+        check(
+            p.integrator.scheme == Scheme::Beeman,
+            "integrator.scheme",
+            p.integrator.scheme.name().into(),
+            &format!("{why}: \"beeman\" (its Beeman variant runs)"),
+        );
+        if let Some(s) = p.settle.scheme {
+            check(
+                s == Scheme::Beeman,
+                "settle.scheme",
+                s.name().into(),
+                &format!("{why}: \"beeman\" or unset"),
+            );
+        }
+    }
     check(
         p.stop.max_energy_residual > 0.0 && p.stop.max_energy_residual.is_finite(),
         "stop.max_energy_residual",
@@ -290,6 +320,12 @@ pub fn validate(p: &Params) -> Vec<Invalid> {
             "output.checkpoint_every",
             t.to_string(),
             "must be > 0 s (wall-clock seconds between checkpoints)",
+        );
+        check(
+            p.profile != crate::scenario::params::Profile::StudyCode,
+            "output.checkpoint_every",
+            t.to_string(),
+            "is not available under profile = \"study-code\" (its stop rule's window is not checkpointed)",
         );
     }
     if let Some(t) = p.output.trajectory_until {
