@@ -599,3 +599,202 @@ fn a_sweep_with_tasks_still_queued_is_not_submitted_twice() {
     drop(jobs);
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// One run of `quick.toml` as a sweep named `name`, with a shot of about
+/// a second (100 000 steps) and checkpoints every 0.2 s of wall time.
+fn checkpointed_sweep(dir: &Path, name: &str) -> (PathBuf, Vec<&'static str>) {
+    let quick =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/quick.toml"))
+            .unwrap();
+    let f = dir.join(format!("{name}.toml"));
+    std::fs::write(
+        &f,
+        quick.replace("name = \"quick\"", &format!("name = \"{name}\"")),
+    )
+    .unwrap();
+    let args = vec![
+        "--set",
+        "output.checkpoint_every=0.2",
+        "--set",
+        "contact.tangential=\"coulomb\"",
+        "--set",
+        "integrator.scheme=\"gear\"",
+        "--set",
+        "stop.ke_threshold=0",
+        "--set",
+        "stop.min_time=1.0",
+        "--set",
+        "stop.max_time=1.0",
+    ];
+    (f, args)
+}
+
+/// The partial folder of the sweep's one run once it holds a checkpoint of
+/// the shot.
+fn wait_shot_checkpoint(runs: &Path) -> store::Partial {
+    let mut found = None;
+    wait_until("a shot checkpoint", Duration::from_secs(180), || {
+        found = store::partials(runs).into_iter().find(|p| {
+            std::fs::read(p.path.join(exec::checkpoint::FILE))
+                .ok()
+                .and_then(|b| exec::checkpoint::decode(&b).ok())
+                .is_some_and(|c| c.snapshot.phase == cannonball::engine::Phase::Shot)
+        });
+        found.is_some()
+    });
+    found.unwrap()
+}
+
+/// Series (bit-exact text) and meta.json without times and threads of the
+/// one run stored under `dir`.
+fn one_run(dir: &Path) -> (String, serde_json::Value) {
+    let st = stored(dir);
+    assert_eq!(st.len(), 1, "{:?}", st.keys());
+    let (id, meta) = st.into_iter().next().unwrap();
+    let df = store::read_parquet(&dir.join("runs").join(&id).join("series.parquet")).unwrap();
+    let series = format!("{:?}", store::samples_from_frame(&df).unwrap());
+    let mut v: serde_json::Value = serde_json::from_str(&meta).unwrap();
+    for k in [
+        "wall_time_s",
+        "particle_steps_per_second",
+        "created_unix",
+        "wall_time_min_s",
+        "preflight",
+        "git",
+        "threads",
+        "settle_wall_time_s",
+    ] {
+        v.as_object_mut().unwrap().remove(k);
+    }
+    (series, v)
+}
+
+/// Lift the two minutes Slurm holds a requeued task back.
+fn start_now(task: &str) {
+    let _ = Command::new("scontrol")
+        .args(["update", &format!("JobId={task}"), "StartTime=now"])
+        .status();
+}
+
+#[test]
+fn a_task_signalled_before_its_time_limit_checkpoints_requeues_itself_and_continues() {
+    if !slurm("a_task_signalled_before_its_time_limit_checkpoints_requeues_itself_and_continues") {
+        return;
+    }
+    let d = tmp("ckpt-signal");
+    let (f, args) = checkpointed_sweep(&d, "qc");
+    let local = d.join("local");
+    sweep(&f, &local, &args);
+    let root = d.join("slurm");
+    let mut sargs = args.clone();
+    sargs.extend(["--executor", "slurm"]);
+    sweep(&f, &root, &sargs);
+    let dir = root.join("qc");
+    let jobs = Jobs(dir.clone());
+    let (job, rec) = newest(&dir);
+    let script = std::fs::read_to_string(job.job_dir().join("shots.sbatch")).unwrap();
+    assert!(script.contains("#SBATCH --signal=B:USR1@120"), "{script}");
+    assert!(script.contains("#SBATCH --requeue"), "{script}");
+    let first = wait_shot_checkpoint(&dir.join("runs"));
+    // What Slurm sends two minutes before the time limit (--signal=B:USR1).
+    let shots = rec.scripts.iter().find(|s| s.what == "shots").unwrap();
+    let task = format!("{}_0", shots.job_id.as_ref().unwrap());
+    let ok = Command::new("scancel")
+        .args(["--signal=USR1", "--batch", &task])
+        .status()
+        .unwrap();
+    assert!(ok.success());
+    let log = job.job_dir().join("logs/shots-0.out");
+    wait_until(
+        "the task to requeue itself",
+        Duration::from_secs(60),
+        || {
+            std::fs::read_to_string(&log)
+                .unwrap_or_default()
+                .contains("requeued Slurm task")
+        },
+    );
+    // Its folder stays (its writer is gone), with the checkpoint.
+    wait_until("the task to end", Duration::from_secs(30), || {
+        !Path::new("/proc").join(first.pid.to_string()).exists()
+    });
+    wait_until(
+        "the requeued task to start",
+        Duration::from_secs(180),
+        || {
+            start_now(&task);
+            std::fs::read_to_string(&log)
+                .unwrap_or_default()
+                .contains("continues from its checkpoint at shot")
+        },
+    );
+    wait_finished(&job, Duration::from_secs(240));
+    let text = std::fs::read_to_string(&log).unwrap();
+    assert!(text.contains("stopping on the signal"), "{text}");
+    assert_eq!(
+        text.matches("unit 1 of job").count(),
+        2,
+        "the task ran twice: {text}"
+    );
+    assert!(!first.path.exists(), "the dead task's folder was removed");
+    assert!(store::partials(&dir.join("runs")).is_empty());
+    let (a, b) = (one_run(&local.join("qc")), one_run(&dir));
+    assert!(a.0 == b.0, "series differ from the local run");
+    assert_eq!(a.1, b.1, "meta differs from the local run");
+    drop(jobs);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn a_task_killed_after_a_checkpoint_is_continued_by_the_next_submission() {
+    if !slurm("a_task_killed_after_a_checkpoint_is_continued_by_the_next_submission") {
+        return;
+    }
+    let d = tmp("ckpt-kill");
+    let (f, args) = checkpointed_sweep(&d, "qd");
+    let local = d.join("local");
+    sweep(&f, &local, &args);
+    let root = d.join("slurm");
+    let mut sargs = args.clone();
+    sargs.extend(["--executor", "slurm"]);
+    sweep(&f, &root, &sargs);
+    let dir = root.join("qd");
+    let jobs = Jobs(dir.clone());
+    let (job, _) = newest(&dir);
+    let victim = wait_shot_checkpoint(&dir.join("runs"));
+    let ok = Command::new("kill")
+        .args(["-KILL", &victim.pid.to_string()])
+        .status()
+        .unwrap();
+    assert!(ok.success());
+    // The killed task fails (no requeue); the report job runs and says the
+    // run is not stored.
+    wait_finished(&job, Duration::from_secs(120));
+    assert!(stored(&dir).is_empty());
+    assert!(victim.path.join(exec::checkpoint::FILE).exists());
+    let o = run(bin().arg("status").arg(&dir));
+    let st = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        st.contains("checkpoint at shot t =") && st.contains("the next attempt continues from it"),
+        "{st}"
+    );
+    // Submitted again: the new task continues from the dead one's checkpoint.
+    sweep(&f, &root, &sargs);
+    let (job2, _) = newest(&dir);
+    assert_ne!(job2.id, job.id);
+    let jobs2 = Jobs(dir.clone());
+    wait_finished(&job2, Duration::from_secs(240));
+    let text = std::fs::read_to_string(job2.job_dir().join("logs/shots-0.out")).unwrap();
+    assert!(
+        text.contains("continues from its checkpoint at shot"),
+        "{text}"
+    );
+    assert!(!victim.path.exists());
+    assert!(store::partials(&dir.join("runs")).is_empty());
+    let (a, b) = (one_run(&local.join("qd")), one_run(&dir));
+    assert!(a.0 == b.0, "series differ from the local run");
+    assert_eq!(a.1, b.1, "meta differs from the local run");
+    drop(jobs2);
+    drop(jobs);
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -21,6 +21,9 @@ pub struct Writing {
     pub host: Option<String>,
     pub pid: u32,
     pub stale: bool,
+    /// Where its checkpoint stands (`shot t = 0.85 s`), when it holds one:
+    /// the next attempt of the run continues from it.
+    pub checkpoint: Option<String>,
 }
 
 /// The newest job of the sweep.
@@ -139,6 +142,16 @@ pub fn status(dir: &Path) -> Result<SweepStatus, ExecError> {
                     host: p.host.clone(),
                     pid: p.pid,
                     stale: p.is_stale(),
+                    checkpoint: std::fs::read(p.path.join(super::checkpoint::FILE))
+                        .ok()
+                        .and_then(|b| super::checkpoint::decode(&b).ok())
+                        .map(|c| {
+                            format!(
+                                "{} t = {:.3} s",
+                                c.snapshot.phase.name(),
+                                c.snapshot.world.time
+                            )
+                        }),
                 });
             }
         }
@@ -203,13 +216,22 @@ impl SweepStatus {
                 w.host.as_deref().unwrap_or("? (older version)"),
                 w.pid
             );
-            if w.stale {
+            let ckpt = w
+                .checkpoint
+                .as_ref()
+                .map_or(String::new(), |c| format!(", checkpoint at {c}"));
+            if w.stale && w.checkpoint.is_some() {
+                s += &format!(
+                    "  stale      {} (partial folder of {who}, which is gone{ckpt}: the next attempt continues from it)\n",
+                    w.run_id
+                );
+            } else if w.stale {
                 s += &format!(
                     "  stale      {} (partial folder of {who}, which is gone; the next sweep or task here removes it)\n",
                     w.run_id
                 );
             } else {
-                s += &format!("  running    {} ({who})\n", w.run_id);
+                s += &format!("  running    {} ({who}{ckpt})\n", w.run_id);
             }
         }
         if !self.pending.is_empty() {
