@@ -718,11 +718,24 @@ fn a_task_signalled_before_its_time_limit_checkpoints_requeues_itself_and_contin
     wait_until("the task to end", Duration::from_secs(30), || {
         !Path::new("/proc").join(first.pid.to_string()).exists()
     });
+    // Pending again, held back by Slurm for two minutes: lift that once it
+    // is pending (lifted while the first attempt is still completing, the
+    // launch fails).
+    wait_until(
+        "the task to be pending again",
+        Duration::from_secs(60),
+        || {
+            exec::slurm::queue(std::slice::from_ref(&task))
+                .unwrap()
+                .iter()
+                .any(|q| q.state == "PENDING")
+        },
+    );
+    start_now(&task);
     wait_until(
         "the requeued task to start",
         Duration::from_secs(180),
         || {
-            start_now(&task);
             std::fs::read_to_string(&log)
                 .unwrap_or_default()
                 .contains("continues from its checkpoint at shot")
