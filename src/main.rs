@@ -96,6 +96,17 @@ enum Cmd {
         /// Sweep folder, e.g. reports/gamma.
         dir: PathBuf,
     },
+    /// Set two sweeps of the same swept keys side by side (e.g. one sweep
+    /// under two profiles): one page, both sets of curves on shared axes.
+    Compare {
+        /// First sweep folder (solid curves), e.g. reports/study-gamma.
+        a: PathBuf,
+        /// Second sweep folder (dashed curves), e.g. reports/gamma.
+        b: PathBuf,
+        /// Output folder (default: compare-<A>-<B> next to A).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Run every (point, repetition) of a scenario's sweep; resumable.
     Sweep {
         /// Scenario file (TOML) with [sweep] axes and repetitions.
@@ -228,6 +239,19 @@ fn main() -> ExitCode {
                 ExitCode::from(1)
             }
         },
+        Cmd::Compare { a, b, out } => {
+            let out = out.unwrap_or_else(|| report::compare::default_out(&a, &b));
+            match report::compare::build_compare(&a, &b, &out) {
+                Ok(p) => {
+                    println!("{}", p.display());
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(1)
+                }
+            }
+        }
         Cmd::Sweep {
             scenario,
             sets,

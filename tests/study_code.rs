@@ -513,3 +513,27 @@ fn the_preflight_checks_the_studys_scheme() {
     let f = preflight(&p, None, (1e7, "test"));
     assert_eq!(f.verdict, Verdict::Unstable, "{f}");
 }
+
+#[test]
+fn the_studys_sweeps_are_their_default_twins_under_the_profile() {
+    use cannonball::plan::expand;
+    use cannonball::scenario::load;
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    for name in ["gamma", "diameters", "angle", "particles"] {
+        let study =
+            expand(&load(&root.join("study").join(format!("{name}.toml")), &[]).unwrap()).unwrap();
+        let twin = expand(&load(&root.join(format!("{name}.toml")), &[]).unwrap()).unwrap();
+        assert_eq!(study.name, format!("study-{name}"));
+        assert_eq!(study.base.profile, Profile::StudyCode, "{name}");
+        assert_eq!(twin.base.profile, Profile::Default, "{name}");
+        // The same swept values, repetitions and seeds: points line up.
+        assert_eq!(study.axes, twin.axes, "{name}");
+        assert_eq!(study.repetitions, 5);
+        assert_eq!(study.repetitions, twin.repetitions);
+        let seeds = |p: &cannonball::plan::Plan| p.runs.iter().map(|r| r.seed).collect::<Vec<_>>();
+        assert_eq!(seeds(&study), seeds(&twin), "{name}");
+        // Under the study's defaults.
+        assert_eq!(study.base.integrator.dt, 5e-5);
+        assert_eq!(study.base.stop.window_steps, 1000);
+    }
+}

@@ -24,11 +24,11 @@ pub struct Figure {
     pub has_data: bool,
 }
 
-const W: u32 = 640;
-const H: u32 = 420;
-const FONT: &str = "sans-serif";
+pub(super) const W: u32 = 640;
+pub(super) const H: u32 = 420;
+pub(super) const FONT: &str = "sans-serif";
 
-fn color(i: usize) -> RGBColor {
+pub(super) fn color(i: usize) -> RGBColor {
     const C: [RGBColor; 10] = [
         RGBColor(31, 119, 180),
         RGBColor(255, 127, 14),
@@ -66,7 +66,7 @@ pub fn no_data_svg(title: &str, why: &str) -> String {
     )
 }
 
-type DE = Box<dyn std::error::Error>;
+pub(super) type DE = Box<dyn std::error::Error>;
 
 fn pad_range(lo: f64, hi: f64, frac: f64) -> (f64, f64) {
     if !lo.is_finite() || !hi.is_finite() {
@@ -91,18 +91,18 @@ pub enum Stat {
 
 /// How one band chart is drawn.
 #[derive(Debug, Clone, Copy)]
-struct ChartOpts<'a> {
-    title: &'a str,
-    y_desc: &'a str,
-    bands: bool,
-    log_y: bool,
-    stat: Stat,
-    t_max: f64,
-    title_size: u32,
+pub(super) struct ChartOpts<'a> {
+    pub(super) title: &'a str,
+    pub(super) y_desc: &'a str,
+    pub(super) bands: bool,
+    pub(super) log_y: bool,
+    pub(super) stat: Stat,
+    pub(super) t_max: f64,
+    pub(super) title_size: u32,
 }
 
 /// (centre, low, high) of a band at sample `i`; None when no centre.
-fn band_at(b: &Band, i: usize, stat: Stat, bands: bool) -> Option<(f64, f64, f64)> {
+pub(super) fn band_at(b: &Band, i: usize, stat: Stat, bands: bool) -> Option<(f64, f64, f64)> {
     match stat {
         Stat::Mean => {
             let m = b.mean[i];
@@ -222,7 +222,7 @@ fn band_chart(curves: &[(String, RGBColor, &Band)], o: ChartOpts) -> Result<Stri
 /// Two band charts side by side under one title: the study's linear view
 /// (arithmetic mean ± std) and log y (geometric), so the range after the
 /// impact shows.
-fn lin_log_chart(
+pub(super) fn lin_log_chart(
     title: &str,
     y_desc: &str,
     curves: &[(String, RGBColor, &Band)],
@@ -262,7 +262,7 @@ fn lin_log_chart(
 
 /// The label of a log10 tick at `v`: `1e{k}` on a decade, else the value
 /// itself to two digits (never a decade label on a tick between decades).
-fn log_label(v: f64) -> String {
+pub(super) fn log_label(v: f64) -> String {
     if (v - v.round()).abs() < 1e-9 {
         format!("1e{}", v.round() as i64)
     } else {
@@ -288,12 +288,12 @@ fn with_unit(key: &str) -> String {
 }
 
 /// One series of an error-bar chart: legend, colour, (x, mean, error).
-type ErrorSeries = (String, RGBColor, Vec<(f64, f64, f64)>);
+pub(super) type ErrorSeries = (String, RGBColor, Vec<(f64, f64, f64)>);
 
 /// Points with error bars against the swept parameter (one series per curve).
 /// `xs` are numeric positions; `xlabels` label them when categorical.
 #[allow(clippy::type_complexity)]
-fn errorbar_chart(
+pub(super) fn errorbar_chart(
     title: &str,
     x_desc: &str,
     y_desc: &str,
@@ -586,7 +586,7 @@ pub fn x_group(d: &SweepData) -> Vec<String> {
 }
 
 /// The x-axis name of `group`: the keys, and their unit when they share one.
-fn x_desc(group: &[String]) -> String {
+pub(super) fn x_desc(group: &[String]) -> String {
     match group {
         [] => "point".to_string(),
         [k] => with_unit(k),
@@ -609,7 +609,10 @@ fn x_desc(group: &[String]) -> String {
 /// x positions of points against the x group: numbers when it is one key
 /// and every value parses, else evenly spaced categories (zipped keys are
 /// labelled with all their values, e.g. `0.015 / 0.03`).
-fn x_positions(points: &[&Point], group: &[String]) -> (Vec<f64>, Option<Vec<(f64, String)>>) {
+pub(super) fn x_positions(
+    points: &[&Point],
+    group: &[String],
+) -> (Vec<f64>, Option<Vec<(f64, String)>>) {
     let vals: Vec<String> = points
         .iter()
         .map(|p| {
@@ -1128,9 +1131,10 @@ pub fn render_animations(d: &SweepData) -> Result<Vec<Figure>, ReportError> {
 }
 
 /// The statistic of log-axis curves, for captions.
-const GEO: &str = "geometric mean exp(mean ln x)";
+pub(super) const GEO: &str = "geometric mean exp(mean ln x)";
 /// The band of log-axis curves, for captions.
-const GEO_BAND: &str = "geometric mean ×/÷ geometric std, exp(±1 sample std of ln x, ddof = 1)";
+pub(super) const GEO_BAND: &str =
+    "geometric mean ×/÷ geometric std, exp(±1 sample std of ln x, ddof = 1)";
 
 /// The caption's last sentence: which of the study's figures this mirrors.
 fn mirrors(figs: Option<&str>) -> String {

@@ -2,6 +2,7 @@
 //! plots. [`build_report`] reads only what is stored; it simulates nothing.
 
 pub mod animate;
+pub mod compare;
 pub mod data;
 pub mod figures;
 pub mod numerics;

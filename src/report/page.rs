@@ -65,7 +65,7 @@ fn fmt_opt(v: Option<f64>, digits: usize) -> String {
         .unwrap_or_else(|| "–".into())
 }
 
-const CSS: &str = "body{font-family:sans-serif;max-width:1320px;margin:1em auto;padding:0 1em;color:#222}\
+pub(super) const CSS: &str = "body{font-family:sans-serif;max-width:1320px;margin:1em auto;padding:0 1em;color:#222}\
 table{border-collapse:collapse;margin:0.5em 0 1.5em 0;font-size:13px}\
 td,th{border:1px solid #ccc;padding:2px 6px;text-align:left}th{background:#eee}\
 tr.bad td{background:#fde2e2}tr.nondef td{background:#fff7d6}\

@@ -1,0 +1,736 @@
+//! `cannonball compare A B`: two sweeps of the same swept values (the same
+//! sweep under two profiles, typically `study-code` and the corrected
+//! model) on one page, both sets of curves on shared axes. Reads both
+//! folders through the report's loader (`data::load`, the store's schema);
+//! simulates nothing and writes only into its own output folder.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use plotters::prelude::*;
+use serde_json::Value;
+
+use super::ReportError;
+use super::data::{self, Aggregates, Band, Point, SETTLE_FRACTION, SweepData, value_text};
+use super::figures::{
+    ChartOpts, DE, ErrorSeries, FONT, GEO, GEO_BAND, H, Stat, W, band_at, color, errorbar_chart,
+    lin_log_chart, log_label, no_data_svg, x_desc, x_group, x_positions,
+};
+use super::page::flatten;
+use crate::store::write_atomic;
+
+/// The instants the side-by-side table reads the curves at [s] (the study's
+/// Figs 7–8 are read there in the README).
+pub const KE_AT: f64 = 0.01;
+pub const SPEED_AT: f64 = 0.02;
+pub const KE_LATE_AT: f64 = 0.6;
+/// A later kinetic-energy hump is looked for after this time [s].
+pub const HUMP_AFTER: f64 = 0.1;
+
+/// One of the two sweeps.
+pub struct Side {
+    pub dir: PathBuf,
+    pub data: SweepData,
+    pub agg: Aggregates,
+    /// `<name> (<profile>)`, the legend's name of the side.
+    pub label: String,
+}
+
+impl Side {
+    pub fn load(dir: &Path) -> Result<Side, ReportError> {
+        let data = data::load(dir)?;
+        let agg = data::aggregate(&data)?;
+        let label = format!("{} ({})", data.info.name, data.info.base.profile.name());
+        Ok(Side {
+            dir: dir.to_path_buf(),
+            data,
+            agg,
+            label,
+        })
+    }
+
+    fn band(&self, p: &Point, obs: &str) -> Option<&Band> {
+        self.agg
+            .bands
+            .get(&(p.point, obs.to_string()))
+            .filter(|b| !b.t.is_empty())
+    }
+
+    /// Per done run of point `p`: `obs` at the sample nearest `t` (within
+    /// half the run's sample interval).
+    fn values_at(&self, p: &Point, obs: &str, t: f64) -> Vec<f64> {
+        let d = &self.data;
+        d.series
+            .iter()
+            .filter(|(ri, _)| d.runs[**ri].point == p.point)
+            .filter_map(|(ri, s)| {
+                let half = 0.5 * d.runs[*ri].sample_every();
+                let i = (0..s.t_bin.len())
+                    .min_by(|&a, &b| (s.t_bin[a] - t).abs().total_cmp(&(s.t_bin[b] - t).abs()))?;
+                if (s.t_bin[i] - t).abs() > half {
+                    return None;
+                }
+                s.cols.get(obs)?[i]
+            })
+            .collect()
+    }
+
+    /// (mean, sample std (ddof = 1; 0 for one run), n) of `obs` at `t`.
+    pub fn stat_at(&self, p: &Point, obs: &str, t: f64) -> Option<(f64, f64, usize)> {
+        mean_std(&self.values_at(p, obs, t))
+    }
+
+    /// (mean, std, n) of a per-run metric of the report (`data::METRICS`).
+    pub fn metric(&self, p: &Point, m: &str) -> Option<(f64, f64, usize)> {
+        let (mu, s, n) = self.agg.point_metrics.get(&(p.point, m.to_string()))?;
+        Some(((*mu)?, s.unwrap_or(0.0), *n as usize))
+    }
+
+    /// The later kinetic-energy hump of point `p`: the time and value of the
+    /// largest arithmetic-mean kinetic energy after [`HUMP_AFTER`], when the
+    /// curve rises to it (a local maximum above the curve's lowest value
+    /// between HUMP_AFTER and it); `None` when it only decays.
+    pub fn later_hump(&self, p: &Point) -> Option<(f64, f64)> {
+        let b = self.band(p, "kinetic_energy")?;
+        let from = b.t.iter().position(|&t| t >= HUMP_AFTER)?;
+        let (k, &peak) = b.mean[from..]
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.total_cmp(b.1))?;
+        let low = b.mean[from..=from + k]
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min);
+        (k > 0 && from + k + 1 < b.t.len() && peak > 1.5 * low).then(|| (b.t[from + k], peak))
+    }
+}
+
+fn mean_std(x: &[f64]) -> Option<(f64, f64, usize)> {
+    if x.is_empty() {
+        return None;
+    }
+    let n = x.len() as f64;
+    let m = x.iter().sum::<f64>() / n;
+    let s = if x.len() > 1 {
+        (x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+    } else {
+        0.0
+    };
+    Some((m, s, x.len()))
+}
+
+/// A point's values as a key that does not care how a number was written
+/// (`100` and `100.0` are the same swept value).
+fn point_key(p: &Point) -> Vec<(String, String)> {
+    p.axis_values
+        .iter()
+        .map(|(k, v)| {
+            let v = v
+                .parse::<f64>()
+                .map_or_else(|_| v.clone(), |x| x.to_string());
+            (k.clone(), v)
+        })
+        .collect()
+}
+
+/// The points of A and B matched by their swept values: A's in order, then
+/// those only B has.
+pub fn pair_points<'a>(
+    a: &'a SweepData,
+    b: &'a SweepData,
+) -> Vec<(Option<&'a Point>, Option<&'a Point>)> {
+    let mut out: Vec<(Option<&Point>, Option<&Point>)> = a
+        .points
+        .iter()
+        .map(|p| {
+            let k = point_key(p);
+            (Some(p), b.points.iter().find(|q| point_key(q) == k))
+        })
+        .collect();
+    for q in &b.points {
+        let k = point_key(q);
+        if !a.points.iter().any(|p| point_key(p) == k) {
+            out.push((None, Some(q)));
+        }
+    }
+    out
+}
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+/// One curve of an overlay: legend (None: not in the legend), colour,
+/// dashed, band.
+type Curve<'a> = (Option<String>, RGBColor, bool, &'a Band);
+
+/// Centre curves of both sides on one panel (no bands: too many curves),
+/// A solid, B dashed, coloured by swept value; the two line styles get
+/// their own legend entries.
+fn overlay_panel(
+    root: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>,
+    curves: &[Curve<'_>],
+    styles: (&str, &str),
+    o: ChartOpts,
+) -> Result<(), DE> {
+    let tf = |v: f64| -> f64 { if o.log_y { v.max(1e-30).log10() } else { v } };
+    let (mut lo, mut hi, mut pos_min) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY);
+    for (_, _, _, b) in curves {
+        for i in 0..b.t.len() {
+            if let Some((v, _, _)) = band_at(b, i, o.stat, false) {
+                lo = lo.min(v);
+                hi = hi.max(v);
+                if v > 0.0 {
+                    pos_min = pos_min.min(v);
+                }
+            }
+        }
+    }
+    let (ylo, yhi) = if o.log_y {
+        let h = hi.max(1e-30).log10();
+        let l = pos_min.max(1e-30).log10().max(h - 12.0);
+        (l.floor(), h.ceil().max(l.floor() + 1.0))
+    } else if lo.is_finite() && hi > lo {
+        (lo.min(0.0), hi + 0.05 * (hi - lo))
+    } else {
+        (0.0, 1.0)
+    };
+    let mut ch = ChartBuilder::on(root)
+        .caption(o.title, (FONT, o.title_size))
+        .margin(12)
+        .x_label_area_size(42)
+        .y_label_area_size(72)
+        .build_cartesian_2d(0.0..o.t_max.max(1e-9), ylo..yhi)?;
+    let fmt = |v: &f64| log_label(*v);
+    let mut mesh = ch.configure_mesh();
+    mesh.x_desc("time [s]")
+        .y_desc(o.y_desc)
+        .light_line_style(WHITE.mix(0.0));
+    if o.log_y {
+        let decades = (yhi - ylo).round() as usize;
+        let per = if decades <= 3 { 4 } else { 1 };
+        mesh.y_label_formatter(&fmt).y_labels(decades * per + 1);
+    }
+    mesh.draw()?;
+    for (label, c, dashed, b) in curves {
+        let c = *c;
+        let pts: Vec<(f64, f64)> = (0..b.t.len())
+            .filter_map(|i| band_at(b, i, o.stat, false).map(|v| (b.t[i], tf(v.0).clamp(ylo, yhi))))
+            .collect();
+        let style = c.stroke_width(2);
+        let anno = if *dashed {
+            ch.draw_series(DashedLineSeries::new(pts, 6, 4, style))?
+        } else {
+            ch.draw_series(LineSeries::new(pts, style))?
+        };
+        if let Some(l) = label {
+            anno.label(l.as_str()).legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
+            });
+        }
+    }
+    for (name, dashed) in [(styles.0, false), (styles.1, true)] {
+        ch.draw_series(std::iter::empty::<PathElement<(f64, f64)>>())?
+            .label(name)
+            .legend(move |(x, y)| {
+                // Two segments: with a gap between them when dashed.
+                let gap = if dashed { 4 } else { 0 };
+                EmptyElement::at((x, y))
+                    + PathElement::new(vec![(0, 0), (7, 0)], BLACK.stroke_width(2))
+                    + PathElement::new(vec![(7 + gap, 0), (18, 0)], BLACK.stroke_width(2))
+            });
+    }
+    ch.configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font((FONT, 11))
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()?;
+    Ok(())
+}
+
+/// Both sides' curves of `obs` for every swept value, linear (arithmetic
+/// mean) beside log y (geometric mean).
+fn overlay_chart(
+    title: &str,
+    y_desc: &str,
+    curves: &[Curve<'_>],
+    styles: (&str, &str),
+    t_max: f64,
+) -> Result<String, DE> {
+    let mut s = String::new();
+    {
+        let root = SVGBackend::with_string(&mut s, (2 * W, H + 140)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let root = root.titled(title, (FONT, 18))?;
+        let halves = root.split_evenly((1, 2));
+        let base = ChartOpts {
+            title: "linear (the study's view): arithmetic mean",
+            y_desc,
+            bands: false,
+            log_y: false,
+            stat: Stat::Mean,
+            t_max,
+            title_size: 14,
+        };
+        overlay_panel(&halves[0], curves, styles, base)?;
+        overlay_panel(
+            &halves[1],
+            curves,
+            styles,
+            ChartOpts {
+                title: "log y (after the impact): geometric mean",
+                log_y: true,
+                stat: Stat::Geometric,
+                ..base
+            },
+        )?;
+        root.present()?;
+    }
+    Ok(s)
+}
+
+/// The default output folder: `compare-<A>-<B>` next to A.
+pub fn default_out(a: &Path, b: &Path) -> PathBuf {
+    let name = |p: &Path| {
+        p.file_name()
+            .and_then(|n| n.to_str())
+            .unwrap_or("sweep")
+            .to_string()
+    };
+    a.parent()
+        .unwrap_or(Path::new("."))
+        .join(format!("compare-{}-{}", name(a), name(b)))
+}
+
+/// Write `<out>/index.html` and `<out>/fig/*.svg` setting sweep `a` beside
+/// sweep `b`. Both must sweep the same keys; points are matched by their
+/// swept values. Returns the page's path.
+pub fn build_compare(a: &Path, b: &Path, out: &Path) -> Result<PathBuf, ReportError> {
+    let sa = Side::load(a)?;
+    let sb = Side::load(b)?;
+    let (ka, kb) = (&sa.data.axis_columns, &sb.data.axis_columns);
+    let mut sorted = (ka.clone(), kb.clone());
+    sorted.0.sort();
+    sorted.1.sort();
+    if sorted.0 != sorted.1 {
+        return Err(ReportError::Other(format!(
+            "{} sweeps [{}] and {} sweeps [{}]: compare needs the same swept keys",
+            a.display(),
+            ka.join(", "),
+            b.display(),
+            kb.join(", ")
+        )));
+    }
+    let (la, lb) = if sa.label == sb.label {
+        (
+            format!("A: {} ({})", sa.label, a.display()),
+            format!("B: {} ({})", sb.label, b.display()),
+        )
+    } else {
+        (sa.label.clone(), sb.label.clone())
+    };
+    let pairs = pair_points(&sa.data, &sb.data);
+    let fig_dir = out.join("fig");
+    std::fs::create_dir_all(&fig_dir).map_err(ReportError::io(&fig_dir))?;
+    let t_max = sa.agg.t_max.max(sb.agg.t_max).max(1e-9);
+    let group = x_group(&sa.data);
+    let x_key = if group.is_empty() {
+        "point".to_string()
+    } else {
+        group.join(" / ")
+    };
+    let value_of = |pa: Option<&Point>, pb: Option<&Point>| -> String {
+        let p = pa.or(pb).expect("a pair has a point");
+        let v: Vec<&str> = p
+            .axis_values
+            .iter()
+            .filter(|(k, _)| group.is_empty() || group.contains(k))
+            .map(|(_, v)| v.as_str())
+            .collect();
+        if v.is_empty() {
+            p.label()
+        } else {
+            v.join(" / ")
+        }
+    };
+
+    let mut figs: Vec<(String, String, String)> = Vec::new(); // (file, section, caption)
+    let mut emit = |name: &str,
+                    section: &str,
+                    caption: String,
+                    svg: Result<Option<String>, DE>,
+                    title: &str|
+     -> Result<(), ReportError> {
+        let text = match svg {
+            Ok(Some(s)) => s,
+            Ok(None) => no_data_svg(title, "neither sweep has this data"),
+            Err(e) => no_data_svg(title, &format!("plot failed: {e}")),
+        };
+        let file = format!("fig/{name}.svg");
+        write_atomic(&out.join(&file), text.as_bytes())?;
+        figs.push((file, section.to_string(), caption));
+        Ok(())
+    };
+    let styles = (format!("solid: {la}"), format!("dashed: {lb}"));
+
+    // Overlays: every swept value, both sides.
+    for (obs, short, what, ylab, mirror) in [
+        (
+            "kinetic_energy",
+            "ke",
+            "Kinetic energy",
+            "kinetic energy [J]",
+            "Figs 7, 11, 15, 19",
+        ),
+        (
+            "ball_speed",
+            "speed",
+            "Ball speed",
+            "ball speed [m/s]",
+            "Figs 8, 16",
+        ),
+    ] {
+        let mut curves: Vec<Curve> = Vec::new();
+        for (i, (pa, pb)) in pairs.iter().enumerate() {
+            let v = value_of(*pa, *pb);
+            if let Some(band) = pa.and_then(|p| sa.band(p, obs)) {
+                curves.push((Some(v.clone()), color(i), false, band));
+            }
+            if let Some(band) = pb.and_then(|p| sb.band(p, obs)) {
+                let l = pa.and_then(|p| sa.band(p, obs)).is_none().then_some(v);
+                curves.push((l, color(i), true, band));
+            }
+        }
+        let title = format!("{what} vs time: {la} and {lb}");
+        let svg = if curves.is_empty() {
+            Ok(None)
+        } else {
+            overlay_chart(&title, ylab, &curves, (&styles.0, &styles.1), t_max).map(Some)
+        };
+        emit(
+            &format!("{short}_overlay"),
+            "Both sweeps on shared axes",
+            format!(
+                "{what} vs time during the shot, one colour per value of {x_key}: solid {la}, dashed {lb}. Left linear, arithmetic mean over each point's done repetitions (the study's view); right log y, {GEO}. The study's {mirror}."
+            ),
+            svg,
+            &title,
+        )?;
+    }
+
+    // Per swept value: both sides with their bands.
+    for (i, (pa, pb)) in pairs.iter().enumerate() {
+        let v = value_of(*pa, *pb);
+        for (obs, short, what, ylab) in [
+            (
+                "kinetic_energy",
+                "ke",
+                "Kinetic energy",
+                "kinetic energy [J]",
+            ),
+            ("ball_speed", "speed", "Ball speed", "ball speed [m/s]"),
+        ] {
+            let mut curves: Vec<(String, RGBColor, &Band)> = Vec::new();
+            if let Some(b) = pa.and_then(|p| sa.band(p, obs)) {
+                curves.push((la.clone(), color(0), b));
+            }
+            if let Some(b) = pb.and_then(|p| sb.band(p, obs)) {
+                curves.push((lb.clone(), color(3), b));
+            }
+            let title = format!("{what} vs time — {x_key} = {v}");
+            let svg = if curves.is_empty() {
+                Ok(None)
+            } else {
+                lin_log_chart(&title, ylab, &curves, true, t_max).map(Some)
+            };
+            emit(
+                &format!("{short}_p{i}"),
+                "Per swept value",
+                format!(
+                    "{what} vs time for {x_key} = {v}, {la} (blue) and {lb} (red). Left linear: mean ± 1 sample std (ddof = 1) over the done repetitions; right log y: {GEO}, band = {GEO_BAND}."
+                ),
+                svg,
+                &title,
+            )?;
+        }
+    }
+
+    // Summaries against the swept value, one series per side.
+    let union: Vec<&Point> = pairs.iter().map(|(pa, pb)| pa.or(*pb).unwrap()).collect();
+    let (xs, xl) = x_positions(&union, &group);
+    type Getter<'g> = &'g dyn Fn(&Side, &Point) -> Option<(f64, f64, usize)>;
+    let summaries: [(&str, &str, &str, Getter); 6] = [
+        (
+            "tstab",
+            "Time to stabilisation (the stop rule)",
+            "time [s]",
+            &|s: &Side, p: &Point| s.metric(p, "time_to_stabilisation"),
+        ),
+        (
+            "settled",
+            "Bed settled (KE below 1e-4 of its peak for good)",
+            "time [s]",
+            &|s: &Side, p: &Point| s.metric(p, "bed_settle_time"),
+        ),
+        (
+            "ke_early",
+            "Kinetic energy at t = 0.01 s",
+            "kinetic energy [J]",
+            &|s: &Side, p: &Point| s.stat_at(p, "kinetic_energy", KE_AT),
+        ),
+        (
+            "speed_early",
+            "Ball speed at t = 0.02 s",
+            "ball speed [m/s]",
+            &|s: &Side, p: &Point| s.stat_at(p, "ball_speed", SPEED_AT),
+        ),
+        (
+            "ke_late",
+            "Kinetic energy at t = 0.6 s",
+            "kinetic energy [J]",
+            &|s: &Side, p: &Point| s.stat_at(p, "kinetic_energy", KE_LATE_AT),
+        ),
+        (
+            "depth",
+            "Maximum penetration depth",
+            "max depth [m]",
+            &|s: &Side, p: &Point| s.metric(p, "max_depth"),
+        ),
+    ];
+    for (short, what, ylab, get) in summaries {
+        let series: Vec<ErrorSeries> = [(&sa, &la, 0usize, 0usize), (&sb, &lb, 1, 3)]
+            .into_iter()
+            .map(|(side, label, which, c)| {
+                let pts = pairs
+                    .iter()
+                    .zip(&xs)
+                    .filter_map(|(pp, &x)| {
+                        let p = if which == 0 { pp.0 } else { pp.1 }?;
+                        let (m, s, _) = get(side, p)?;
+                        Some((x, m, s))
+                    })
+                    .collect::<Vec<_>>();
+                (label.clone(), color(c), pts)
+            })
+            .filter(|s| !s.2.is_empty())
+            .collect();
+        let title = format!("{what} against {x_key}");
+        let svg = if series.is_empty() {
+            Ok(None)
+        } else {
+            errorbar_chart(&title, &x_desc(&group), ylab, &series, xl.as_deref()).map(Some)
+        };
+        emit(
+            &format!("sum_{short}"),
+            "Summaries against the swept value",
+            format!(
+                "{what} against {x_key}, {la} (blue) and {lb} (red): per run, then mean ± 1 sample std (ddof = 1) over the done repetitions of each point (error bars; runs without the value are left out)."
+            ),
+            svg,
+            &title,
+        )?;
+    }
+
+    let html = page(&sa, &sb, (&la, &lb), &pairs, &value_of, &x_key, &figs, out);
+    let path = out.join("index.html");
+    write_atomic(&path, html.as_bytes())?;
+    Ok(path)
+}
+
+/// A relative link from `out` to `target` (both folders), for the page.
+fn relative(out: &Path, target: &Path) -> String {
+    let abs = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());
+    let (o, t) = (abs(out), abs(target));
+    let oc: Vec<_> = o.components().collect();
+    let tc: Vec<_> = t.components().collect();
+    let common = oc.iter().zip(&tc).take_while(|(a, b)| a == b).count();
+    let mut s = String::new();
+    for _ in common..oc.len() {
+        s.push_str("../");
+    }
+    for c in &tc[common..] {
+        s.push_str(&c.as_os_str().to_string_lossy());
+        s.push('/');
+    }
+    s
+}
+
+fn cell(v: Option<(f64, f64, usize)>, digits: usize) -> String {
+    match v {
+        Some((m, s, n)) if n > 1 => format!("{m:.digits$} ± {s:.digits$}"),
+        Some((m, _, _)) => format!("{m:.digits$}"),
+        None => "–".into(),
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn page(
+    sa: &Side,
+    sb: &Side,
+    (la, lb): (&str, &str),
+    pairs: &[(Option<&Point>, Option<&Point>)],
+    value_of: &dyn Fn(Option<&Point>, Option<&Point>) -> String,
+    x_key: &str,
+    figs: &[(String, String, String)],
+    out: &Path,
+) -> String {
+    let mut h = String::new();
+    let title = format!("{la} beside {lb}");
+    let _ = write!(
+        h,
+        "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>{} — cannonball compare</title>\n<style>{}</style>\n</head>\n<body>\n<h1>{}</h1>\n",
+        esc(&title),
+        super::page::CSS,
+        esc(&title)
+    );
+    let _ = writeln!(
+        h,
+        "<table><tr><th></th><th>sweep</th><th>profile</th><th>description</th><th>runs done / planned</th><th>its report</th></tr>"
+    );
+    for (tag, s) in [("A (solid, blue)", sa), ("B (dashed, red)", sb)] {
+        let done = s.data.runs.iter().filter(|r| r.done()).count();
+        let link = relative(out, &s.dir);
+        let _ = writeln!(
+            h,
+            "<tr><td>{tag}</td><td><code>{}</code></td><td><code>{}</code></td><td>{}</td><td>{done} / {}</td><td><a href=\"{}index.html\">{}</a></td></tr>",
+            esc(&s.dir.display().to_string()),
+            s.data.info.base.profile.name(),
+            esc(&s.data.info.description),
+            s.data.runs.len(),
+            esc(&link),
+            esc(&s.data.info.name)
+        );
+    }
+    let _ = writeln!(h, "</table>");
+    for w in sa.data.warnings.iter().chain(&sb.data.warnings) {
+        let _ = writeln!(h, "<p class=\"warn\">warning: {}</p>", esc(w));
+    }
+    let only: Vec<String> = pairs
+        .iter()
+        .filter(|(a, b)| a.is_none() || b.is_none())
+        .map(|(a, b)| {
+            format!(
+                "{} = {} (only in {})",
+                x_key,
+                value_of(*a, *b),
+                if a.is_some() { la } else { lb }
+            )
+        })
+        .collect();
+    if !only.is_empty() {
+        let _ = writeln!(
+            h,
+            "<p class=\"warn\">Points in one sweep only: {}.</p>",
+            esc(&only.join("; "))
+        );
+    }
+
+    // The side-by-side table.
+    let _ = writeln!(
+        h,
+        "<h2 id=\"results\">Side by side</h2>\n<p>Per swept value, A | B: mean ± 1 sample std (ddof = 1) over the done repetitions (n). KE and ball speed at a time are read at the sample nearest it in each run. <em>Later KE hump</em>: the time of the largest mean kinetic energy after {HUMP_AFTER} s where the mean curve rises to it (more than 1.5× its lowest value since {HUMP_AFTER} s), else –. <em>Stop rule</em>: when the shot's stop rule fired (the study's \"time to stabilisation\"); <em>bed settled</em>: KE below {SETTLE_FRACTION:.0e} of its shot peak for good.</p>"
+    );
+    let _ = writeln!(
+        h,
+        "<table><tr><th rowspan=\"2\">{}</th><th colspan=\"2\">n</th><th colspan=\"2\">KE at {KE_AT} s [J]</th><th colspan=\"2\">ball speed at {SPEED_AT} s [m/s]</th><th colspan=\"2\">later KE hump [s]</th><th colspan=\"2\">stop rule [s]</th><th colspan=\"2\">bed settled [s]</th><th colspan=\"2\">KE at {KE_LATE_AT} s [J]</th></tr>\n<tr>{}</tr>",
+        esc(x_key),
+        "<th>A</th><th>B</th>".repeat(7)
+    );
+    for (pa, pb) in pairs {
+        let both = |f: &dyn Fn(&Side, &Point) -> String| -> String {
+            let a = pa.map_or("–".into(), |p| f(sa, p));
+            let b = pb.map_or("–".into(), |p| f(sb, p));
+            format!("<td>{}</td><td>{}</td>", esc(&a), esc(&b))
+        };
+        let n = both(&|s, p| {
+            s.data
+                .runs
+                .iter()
+                .filter(|r| r.point == p.point && r.done())
+                .count()
+                .to_string()
+        });
+        let ke = both(&|s, p| cell(s.stat_at(p, "kinetic_energy", KE_AT), 1));
+        let sp = both(&|s, p| cell(s.stat_at(p, "ball_speed", SPEED_AT), 2));
+        let hump = both(&|s, p| {
+            s.later_hump(p)
+                .map_or("–".into(), |(t, e)| format!("{t:.3} ({e:.2} J)"))
+        });
+        let stop = both(&|s, p| cell(s.metric(p, "time_to_stabilisation"), 3));
+        let bed = both(&|s, p| cell(s.metric(p, "bed_settle_time"), 3));
+        let late = both(&|s, p| cell(s.stat_at(p, "kinetic_energy", KE_LATE_AT), 2));
+        let _ = writeln!(
+            h,
+            "<tr><td>{}</td>{n}{ke}{sp}{hump}{stop}{bed}{late}</tr>",
+            esc(&value_of(*pa, *pb))
+        );
+    }
+    let _ = writeln!(h, "</table>");
+
+    // Figures by section.
+    let mut section = "";
+    for (file, sec, cap) in figs {
+        if sec != section {
+            section = sec;
+            let _ = writeln!(h, "<h2>{}</h2>", esc(sec));
+        }
+        let class =
+            if file.contains("_overlay") || file.contains("/ke_p") || file.contains("/speed_p") {
+                " class=\"wide\""
+            } else {
+                ""
+            };
+        let _ = writeln!(
+            h,
+            "<figure{class}><img src=\"{}\" alt=\"{}\"><figcaption>{}</figcaption></figure>",
+            esc(file),
+            esc(cap),
+            esc(cap)
+        );
+    }
+
+    // What differs between the two sweeps' base parameters.
+    let flat = |s: &Side| {
+        let mut m = BTreeMap::new();
+        if let Ok(v) = serde_json::to_value(&s.data.info.base) {
+            flatten(&v, "", &mut m);
+        }
+        m
+    };
+    let (fa, fb) = (flat(sa), flat(sb));
+    let keys: std::collections::BTreeSet<&String> = fa.keys().chain(fb.keys()).collect();
+    let text = |v: Option<&Value>| v.map_or("–".to_string(), value_text);
+    let diff: Vec<(&String, String, String)> = keys
+        .into_iter()
+        .filter(|k| fa.get(*k) != fb.get(*k) && !["name", "description"].contains(&k.as_str()))
+        .map(|k| (k, text(fa.get(k)), text(fb.get(k))))
+        .collect();
+    let _ = writeln!(
+        h,
+        "<details id=\"parameters\" open><summary>Base parameters that differ ({})</summary>\n<p>Besides the model each profile runs (README, \"The study's code as a profile\").</p>\n<table><tr><th>parameter</th><th>A: {}</th><th>B: {}</th></tr>",
+        diff.len(),
+        esc(la),
+        esc(lb)
+    );
+    for (k, va, vb) in diff {
+        let _ = writeln!(
+            h,
+            "<tr><td><code>{}</code></td><td>{}</td><td>{}</td></tr>",
+            esc(k),
+            esc(&va),
+            esc(&vb)
+        );
+    }
+    let _ = writeln!(
+        h,
+        "</table>\n</details>\n<p>Built by <code>cannonball compare {} {}</code>.</p>\n</body>\n</html>",
+        esc(&sa.dir.display().to_string()),
+        esc(&sb.dir.display().to_string())
+    );
+    h
+}
