@@ -314,6 +314,20 @@ pub fn validate(p: &Params) -> Vec<Invalid> {
             "must be > 0 s",
         );
     }
+    if let Some(t) = p.output.checkpoint_every {
+        check(
+            pos(t) && t.is_finite(),
+            "output.checkpoint_every",
+            t.to_string(),
+            "must be > 0 s (wall-clock seconds between checkpoints)",
+        );
+        check(
+            p.profile != crate::scenario::params::Profile::StudyCode,
+            "output.checkpoint_every",
+            t.to_string(),
+            "is not available under profile = \"study-code\" (its stop rule's window is not checkpointed)",
+        );
+    }
     if let Some(t) = p.output.trajectory_until {
         check(
             pos(t),
