@@ -669,13 +669,6 @@ fn one_run(dir: &Path) -> (String, serde_json::Value) {
     (series, v)
 }
 
-/// Lift the two minutes Slurm holds a requeued task back.
-fn start_now(task: &str) {
-    let _ = Command::new("scontrol")
-        .args(["update", &format!("JobId={task}"), "StartTime=now"])
-        .status();
-}
-
 #[test]
 fn a_task_signalled_before_its_time_limit_checkpoints_requeues_itself_and_continues() {
     if !slurm("a_task_signalled_before_its_time_limit_checkpoints_requeues_itself_and_continues") {
@@ -718,9 +711,9 @@ fn a_task_signalled_before_its_time_limit_checkpoints_requeues_itself_and_contin
     wait_until("the task to end", Duration::from_secs(30), || {
         !Path::new("/proc").join(first.pid.to_string()).exists()
     });
-    // Pending again, held back by Slurm for two minutes: lift that once it
-    // is pending (lifted while the first attempt is still completing, the
-    // launch fails).
+    // Pending again: Slurm holds a requeued task back for two minutes
+    // (lifting that early can make the launch fail while the first
+    // attempt's step is still being cleaned up), then starts it itself.
     wait_until(
         "the task to be pending again",
         Duration::from_secs(60),
@@ -731,10 +724,9 @@ fn a_task_signalled_before_its_time_limit_checkpoints_requeues_itself_and_contin
                 .any(|q| q.state == "PENDING")
         },
     );
-    start_now(&task);
     wait_until(
         "the requeued task to start",
-        Duration::from_secs(180),
+        Duration::from_secs(300),
         || {
             std::fs::read_to_string(&log)
                 .unwrap_or_default()
