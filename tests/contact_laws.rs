@@ -445,3 +445,26 @@ fn the_oscillator_closed_forms_match_the_integrated_equation_of_motion() {
         }
     }
 }
+
+#[test]
+fn coulomb_with_nothing_to_cap_stays_finite_and_silent() {
+    // No slip, no old spring and a zero cap (μ = 0, or no normal force): the
+    // trial force 0 is not above the cap 0, and nothing is divided by it.
+    let n = V3::new(0.0, 0.0, 1.0);
+    for (mu, vn) in [(0.0, -0.1), (0.5, 1.0)] {
+        // (the second: a dashpot pulling harder than the spring, clamped to 0)
+        let c = coef(2.0e6, 4.0e5, 3000.0, mu);
+        let mut s = V3::zeros();
+        let (f, tq, p) =
+            contact::<Hooke, CoulombTangential, true, true>(&c, 1e-4, &n, &(n * vn), &mut s, 1e-5);
+        assert!(
+            f.iter()
+                .chain(tq.iter())
+                .chain(s.iter())
+                .all(|x| x.is_finite()),
+            "{f} {s}"
+        );
+        assert_eq!((f.x, f.y, tq.norm(), s.norm()), (0.0, 0.0, 0.0, 0.0));
+        assert!(p.is_finite() && p >= 0.0, "{p}");
+    }
+}
