@@ -130,3 +130,33 @@ fn a_probe_run_counts_its_two_bodies_steps() {
     assert!(out.settle.is_none() && out.collision.is_some());
     assert_eq!(prepared.bodies.len(), 2);
 }
+
+#[test]
+fn the_overlap_guard_fires_above_its_limit_not_at_it() {
+    // A bead at rest with its centre on the floor plane overlaps it by its
+    // radius, half its diameter, exactly; with a floor of k_n = 0 nothing
+    // moves, so every check sees the ratio 0.5.
+    let mut p = common::bare();
+    p.container.floor = true;
+    (p.wall.kn, p.wall.kt, p.wall.gamma) = (0.0, 0.0, 0.0);
+    p.bodies = vec![spec([0.1, 0.1, 0.0], [0.0; 3])];
+    p.stop.max_time = 0.002;
+    (p.stop.ke_threshold, p.stop.delta_threshold) = (0.0, 0.0);
+    p.stop.max_overlap_ratio = 0.5;
+    let mut c = Collect::default();
+    let (out, _, _) = simulate(&p, None, &mut c).unwrap();
+    let shot = out.shot.unwrap();
+    assert_eq!(c.samples.last().unwrap().obs.max_overlap_ratio, 0.5);
+    assert_eq!(
+        shot.reason,
+        cannonball::engine::StopReason::TimeLimit,
+        "an overlap at the limit is not over it: {shot:?}"
+    );
+    p.stop.max_overlap_ratio = 0.4999;
+    let (out, _, _) = simulate(&p, None, &mut Collect::default()).unwrap();
+    let shot = out.shot.unwrap();
+    assert_eq!(shot.reason, cannonball::engine::StopReason::Unstable);
+    assert!(shot.detail.contains("overlap reached 0.500"), "{shot:?}");
+    // at the first check, after one window
+    assert_eq!(shot.steps, p.stop.window_steps as u64);
+}
