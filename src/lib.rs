@@ -4,6 +4,7 @@
 //! Data flows one way: [`scenario`] → [`plan`] → [`engine`] → [`exec`] →
 //! [`store`] → [`report`].
 
+pub mod analysis;
 pub mod bench;
 pub mod engine;
 pub mod exec;

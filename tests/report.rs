@@ -249,6 +249,7 @@ fn meta(id: &str, status: Status, seed: u64, t_stop: f64, git: Option<GitState>)
         wall_time_min_s: done.then_some(1.25),
         timing_repeats: 1,
         collision: None,
+        drag: None,
     }
 }
 

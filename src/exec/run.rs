@@ -128,6 +128,7 @@ pub fn store_refused(
             wall_time_min_s: None,
             timing_repeats: p.output.timing_repeats,
             collision: None,
+            drag: None,
         };
         let json =
             serde_json::to_string_pretty(&meta).map_err(|e| StoreError::Other(e.to_string()))?;
@@ -314,6 +315,7 @@ fn run_into(
         wall_time_min_s: Some(engine_s),
         timing_repeats: p.output.timing_repeats,
         collision: None,
+        drag: None,
     };
     match result {
         Err(e) => {
@@ -325,6 +327,7 @@ fn run_into(
             meta.stop_reason = last.map(|o| o.reason);
             meta.detail = last.map(|o| o.detail.clone()).unwrap_or_default();
             meta.collision = outcome.collision;
+            meta.drag = drag_metrics(p, &sink.samples, outcome.shot.as_ref(), &prepared.bodies);
             let phases = || outcome.settle.iter().chain(outcome.shot.iter());
             meta.max_energy_residual = phases().map(|o| o.max_energy_residual).reduce(f64::max);
             meta.max_energy_residual_ratio = phases()
@@ -375,4 +378,49 @@ fn run_into(
     let json = serde_json::to_string_pretty(&meta).map_err(|e| StoreError::Other(e.to_string()))?;
     store::write_atomic(&w.path("meta.json"), json.as_bytes())?;
     Ok(meta)
+}
+
+/// The drag-law fit of a run's shot (`analysis::drag`), with depths from
+/// the local surface under the ball rather than the highest bead.
+fn drag_metrics(
+    p: &Params,
+    samples: &[engine::Sample],
+    shot: Option<&engine::PhaseOutcome>,
+    bed: &[BodyInit],
+) -> Option<crate::analysis::drag::DragMetrics> {
+    use crate::analysis::drag;
+    let shot = shot?;
+    let g = -p.gravity.vector[2];
+    if !p.ball.enabled || g <= 0.0 {
+        return None;
+    }
+    let beads = || {
+        bed.iter()
+            .filter(|b| b.material == Material::Bead)
+            .map(|b| ([b.pos.x, b.pos.y, b.pos.z], b.radius))
+    };
+    let highest = beads().map(|(x, r)| x[2] + r).reduce(f64::max)?;
+    let w = p.container.side;
+    let surface = drag::local_surface(beads(), (0.5 * w, 0.5 * w), p.ball.diameter, p.bed.d_hi)?;
+    let offset = highest - surface;
+    let r = 0.5 * p.ball.diameter;
+    let (mut t, mut depth, mut bottom) = (Vec::new(), Vec::new(), Vec::new());
+    for s in samples.iter().filter(|s| s.phase == engine::Phase::Shot) {
+        let Some(b) = s.obs.ball else { continue };
+        let Some(d) = b.depth else { continue };
+        t.push(s.obs.t);
+        depth.push(d - offset);
+        bottom.push(b.z - r);
+    }
+    let mut m = drag::fit(&drag::Trajectory {
+        t: &t,
+        depth: &depth,
+        bottom: p.container.floor.then_some(&bottom[..]),
+        mass: p.ball.mass,
+        g,
+        floor_margin: p.bed.d_hi,
+        escaped: shot.reason == engine::StopReason::Escaped,
+    })?;
+    m.surface_offset = Some(offset);
+    Some(m)
 }

@@ -4,6 +4,7 @@
 pub mod animate;
 pub mod data;
 pub mod figures;
+pub mod impact;
 pub mod numerics;
 pub mod page;
 
@@ -63,7 +64,10 @@ pub fn build_report(dir: &Path) -> Result<PathBuf, ReportError> {
             .into_iter()
             .filter(|f| f.section != "Work and precision"),
     );
-    let html = page::render(&d, &agg, &figs, &num_html);
+    // The impact-law sections embed their own figures (like the
+    // work–precision section).
+    let (_, impact_html) = impact::render(&d)?;
+    let html = page::render(&d, &agg, &figs, &(num_html + &impact_html));
     let out = dir.join("index.html");
     write_atomic(&out, html.as_bytes())?;
     Ok(out)

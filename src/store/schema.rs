@@ -137,6 +137,10 @@ pub struct Meta {
     /// What a collision probe measured (`probe.collision`).
     #[serde(default)]
     pub collision: Option<crate::engine::probe::CollisionMetrics>,
+    /// The drag law fitted to the ball's penetration (Katsuragi & Durian;
+    /// `analysis::drag`), for runs with a ball that reached the bed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub drag: Option<crate::analysis::drag::DragMetrics>,
 }
 
 fn one() -> u32 {
@@ -490,6 +494,7 @@ mod tests {
             wall_time_min_s: Some(0.75),
             timing_repeats: 3,
             collision: None,
+            drag: None,
         }
     }
 

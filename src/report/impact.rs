@@ -1,0 +1,501 @@
+//! The impact-law sections of a report (issue 12). For every sweep whose
+//! runs have a ball: the drag law of Katsuragi & Durian (2007) fitted to each
+//! run's penetration (`meta.json` `drag`, fitted when the run was stored):
+//! k and d₁ per point and against the swept parameter, and the law's curve
+//! over the measured depth. When the sweep varies the drop height (the
+//! impact speed), and the diameter or density of the ball: the final depths
+//! against Uehara's scaling variable, the fitted exponents with 95%
+//! intervals next to Uehara's, and the μ the prefactor implies.
+
+use std::fmt::Write as _;
+
+use plotters::prelude::*;
+
+use super::ReportError;
+use super::data::{RunInfo, SweepData};
+use super::figures::{Figure, no_data_svg};
+use crate::analysis::drag::{self, DragMetrics, DragStatus};
+use crate::analysis::scaling::{self, Estimate, UEHARA};
+use crate::scenario::params::{MassRule, Params};
+use crate::store::write_atomic;
+
+const W: u32 = 640;
+const H: u32 = 420;
+const FONT: &str = "sans-serif";
+type DE = Box<dyn std::error::Error>;
+/// A point's x, and its (mean, std) of k and of d₁.
+type Row = (f64, (f64, f64), (f64, f64));
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+}
+
+fn drag_of(r: &RunInfo) -> Option<&DragMetrics> {
+    r.meta.as_ref()?.drag.as_ref()
+}
+
+/// Downward gravity of a run [m/s²].
+fn g_of(p: &Params) -> f64 {
+    -p.gravity.vector[2]
+}
+
+/// The grains' density ρ_g [kg/m³]: `bed.density`, or with the paper's
+/// linear mass rule, the smallest bead's mass over its volume.
+fn grain_density(p: &Params) -> f64 {
+    match p.bed.mass_rule {
+        MassRule::Density => p.bed.density,
+        MassRule::Linear => p.bed.p_mass / (std::f64::consts::PI / 6.0 * p.bed.d_lo.powi(3)),
+    }
+}
+
+/// A run's point for Uehara's law: d the final depth, H = h + d with h
+/// the free-fall height of its impact speed (v²/2g).
+pub fn uehara_point(r: &RunInfo) -> Option<scaling::Point> {
+    let m = drag_of(r)?;
+    if m.status != DragStatus::Fitted {
+        return None;
+    }
+    let p = &r.params;
+    let (v, depth) = (m.impact_speed?, m.final_depth?);
+    if depth <= 0.0 {
+        return None;
+    }
+    let h = v * v / (2.0 * g_of(p));
+    let dia = p.ball.diameter;
+    let rho_b = p.ball.mass / (std::f64::consts::PI / 6.0 * dia.powi(3));
+    Some(scaling::Point {
+        depth,
+        drop: h + depth,
+        diameter: dia,
+        density_ratio: rho_b / grain_density(p),
+    })
+}
+
+fn mean_sd(x: &[f64]) -> Option<(f64, f64)> {
+    if x.is_empty() {
+        return None;
+    }
+    let n = x.len() as f64;
+    let m = x.iter().sum::<f64>() / n;
+    let sd = if x.len() > 1 {
+        (x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+    } else {
+        0.0
+    };
+    Some((m, sd))
+}
+
+/// Per point: the fitted runs' k, d₁, R², impact speed and final depth.
+struct PointFit {
+    label: String,
+    x: Option<f64>,
+    runs: usize,
+    fitted: Vec<DragMetrics>,
+    floor: usize,
+    left: usize,
+    too_few: usize,
+}
+
+fn point_fits(d: &SweepData) -> Vec<PointFit> {
+    d.points
+        .iter()
+        .map(|pt| {
+            let runs: Vec<&RunInfo> = d.runs.iter().filter(|r| r.point == pt.point).collect();
+            let with: Vec<&DragMetrics> = runs.iter().filter_map(|r| drag_of(r)).collect();
+            let count = |s| with.iter().filter(|m| m.status == s).count();
+            PointFit {
+                label: pt.label(),
+                x: pt.axis_values.first().and_then(|v| v.1.parse().ok()),
+                runs: runs.len(),
+                fitted: with
+                    .iter()
+                    .filter(|m| m.status == DragStatus::Fitted && m.k.is_some() && m.d1.is_some())
+                    .map(|m| **m)
+                    .collect(),
+                floor: count(DragStatus::Floor),
+                left: count(DragStatus::Left),
+                too_few: count(DragStatus::TooFew),
+            }
+        })
+        .collect()
+}
+
+fn fmt_ms(v: Option<(f64, f64)>, prec: usize) -> String {
+    v.map_or("—".into(), |(m, s)| format!("{m:.prec$e} ± {s:.1e}"))
+}
+
+/// k and d₁ against the first swept parameter, mean ± sample std.
+fn drag_summary_svg(pf: &[PointFit], x_name: &str) -> Result<Option<String>, DE> {
+    let rows: Vec<Row> = pf
+        .iter()
+        .enumerate()
+        .filter_map(|(i, p)| {
+            let k: Vec<f64> = p.fitted.iter().filter_map(|m| m.k).collect();
+            let d1: Vec<f64> = p.fitted.iter().filter_map(|m| m.d1).collect();
+            Some((p.x.unwrap_or(i as f64), mean_sd(&k)?, mean_sd(&d1)?))
+        })
+        .collect();
+    if rows.is_empty() {
+        return Ok(None);
+    }
+    let mut s = String::new();
+    {
+        let root = SVGBackend::with_string(&mut s, (2 * W, H)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let halves = root.split_evenly((1, 2));
+        for (half, (name, get)) in halves.iter().zip([
+            ("k [N/m]", &(|r: &Row| r.1) as &dyn Fn(&Row) -> (f64, f64)),
+            ("d₁ [m]", &|r: &Row| r.2),
+        ]) {
+            let (x0, x1) = rows
+                .iter()
+                .fold((f64::MAX, f64::MIN), |a, r| (a.0.min(r.0), a.1.max(r.0)));
+            let pad = ((x1 - x0) * 0.1).max(1e-9 + x0.abs() * 0.05);
+            let y1 = rows.iter().map(|r| get(r).0 + get(r).1).fold(0.0, f64::max) * 1.15;
+            let mut chart = ChartBuilder::on(half)
+                .caption(format!("{name} against {x_name}"), (FONT, 15))
+                .margin(10)
+                .x_label_area_size(40)
+                .y_label_area_size(70)
+                .build_cartesian_2d(x0 - pad..x1 + pad, 0.0..y1.max(1e-12))?;
+            chart
+                .configure_mesh()
+                .x_desc(x_name)
+                .y_desc(name)
+                .label_style((FONT, 12))
+                .draw()?;
+            let c = RGBColor(31, 119, 180);
+            chart.draw_series(rows.iter().map(|r| {
+                let (m, sd) = get(r);
+                PathElement::new(vec![(r.0, m - sd), (r.0, m + sd)], c.stroke_width(2))
+            }))?;
+            chart.draw_series(
+                rows.iter()
+                    .map(|r| Circle::new((r.0, get(r).0), 4, c.filled())),
+            )?;
+        }
+        root.present()?;
+    }
+    Ok(Some(s))
+}
+
+/// One point's measured depth against time from contact (every fitted
+/// repetition) and the law integrated with the point's mean k/m, d₁ and
+/// impact speed.
+fn depth_fit_svg(d: &SweepData, point: usize, label: &str) -> Result<Option<String>, DE> {
+    let mut curves: Vec<Vec<(f64, f64)>> = Vec::new();
+    let (mut kms, mut d1s, mut v0s, mut g) = (Vec::new(), Vec::new(), Vec::new(), 9.81);
+    for (ri, r) in d.runs.iter().enumerate() {
+        if r.point != point {
+            continue;
+        }
+        let (Some(m), Some(s)) = (drag_of(r), d.series.get(&ri)) else {
+            continue;
+        };
+        if m.status != DragStatus::Fitted {
+            continue;
+        }
+        let (Some(k), Some(d1), Some(v0), Some(tc)) = (m.k, m.d1, m.surface_speed, m.t_contact)
+        else {
+            continue;
+        };
+        let offset = m.surface_offset.unwrap_or(0.0);
+        g = g_of(&r.params);
+        kms.push(k / r.params.ball.mass);
+        d1s.push(d1);
+        v0s.push(v0);
+        let Some(z) = s.cols.get("ball_depth") else {
+            continue;
+        };
+        curves.push(
+            s.t.iter()
+                .zip(z)
+                .filter_map(|(&t, z)| Some((t - tc, (*z)? - offset)))
+                .filter(|(t, _)| *t >= -0.005)
+                .collect(),
+        );
+    }
+    let (Some((km, _)), Some((d1, _)), Some((v0, _))) =
+        (mean_sd(&kms), mean_sd(&d1s), mean_sd(&v0s))
+    else {
+        return Ok(None);
+    };
+    let law = drag::integrate(km, d1, g, v0, 1e-5, 1_000_000);
+    let t_end = law.last().map_or(0.1, |p| p.0) * 1.6;
+    let zmax = curves
+        .iter()
+        .flatten()
+        .chain(law.iter())
+        .filter(|p| p.0 <= t_end)
+        .map(|p| p.1)
+        .fold(0.0, f64::max);
+    let mut s = String::new();
+    {
+        let root = SVGBackend::with_string(&mut s, (W, H)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(format!("Ball depth, {label}"), (FONT, 15))
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(70)
+            .build_cartesian_2d(
+                -0.005..t_end,
+                (zmax * 1.15).max(1e-6)..-0.1 * zmax.max(1e-6),
+            )?;
+        chart
+            .configure_mesh()
+            .x_desc("time from first contact [s]")
+            .y_desc("depth below the surface [m] (down)")
+            .label_style((FONT, 12))
+            .draw()?;
+        let grey = RGBColor(120, 120, 120);
+        for (i, c) in curves.iter().enumerate() {
+            let e = chart.draw_series(LineSeries::new(c.clone(), grey.stroke_width(1)))?;
+            if i == 0 {
+                e.label("measured (each repetition)").legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 15, y)], grey.stroke_width(1))
+                });
+            }
+        }
+        let red = RGBColor(214, 39, 40);
+        chart
+            .draw_series(LineSeries::new(law, red.stroke_width(3)))?
+            .label(format!(
+                "m z̈ = m g − k z − (m/d₁) ż²: k/m = {km:.3e} 1/s², d₁ = {d1:.3e} m"
+            ))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], red.stroke_width(3)));
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font((FONT, 11))
+            .position(SeriesLabelPosition::LowerRight)
+            .draw()?;
+        root.present()?;
+    }
+    Ok(Some(s))
+}
+
+/// Final depth against Uehara's scaling variable, log–log, every point.
+fn uehara_svg(
+    pts: &[scaling::Point],
+    pre: Option<&scaling::Prefactor>,
+) -> Result<Option<String>, DE> {
+    if pts.is_empty() {
+        return Ok(None);
+    }
+    // log10 of both on linear axes, labelled with the values: every tick
+    // gets a label even when the points span less than a decade.
+    let xy: Vec<(f64, f64)> = pts
+        .iter()
+        .map(|p| (p.scaling_variable().log10(), p.depth.log10()))
+        .collect();
+    let span = |it: &mut dyn Iterator<Item = f64>| {
+        let (lo, hi) = it.fold((f64::MAX, f64::MIN), |a, v| (a.0.min(v), a.1.max(v)));
+        let pad = ((hi - lo) * 0.1).max(0.05);
+        (lo - pad, hi + pad)
+    };
+    let (x0, x1) = span(&mut xy.iter().map(|p| p.0));
+    let (y0, y1) = span(&mut xy.iter().map(|p| p.1));
+    let mut s = String::new();
+    {
+        let root = SVGBackend::with_string(&mut s, (W, H)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption("Final depth against Uehara's scaling variable", (FONT, 15))
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(70)
+            .build_cartesian_2d(x0..x1, y0..y1)?;
+        chart
+            .configure_mesh()
+            .x_desc("X = (ρ_b/ρ_g)^1/2 D_b^2/3 H^1/3 [m] (log scale)")
+            .y_desc("final depth d [m] (log scale)")
+            .x_label_formatter(&|v| format!("{:.3}", 10f64.powf(*v)))
+            .y_label_formatter(&|v| format!("{:.4}", 10f64.powf(*v)))
+            .label_style((FONT, 12))
+            .draw()?;
+        let c = RGBColor(31, 119, 180);
+        chart
+            .draw_series(xy.iter().map(|p| Circle::new(*p, 4, c.filled())))?
+            .label("runs")
+            .legend(move |(x, y)| Circle::new((x + 7, y), 4, c.filled()));
+        if let Some(p) = pre {
+            let k = p.constant.value;
+            let red = RGBColor(214, 39, 40);
+            chart
+                .draw_series(LineSeries::new(
+                    [(x0, k.log10() + x0), (x1, k.log10() + x1)],
+                    red.stroke_width(2),
+                ))?
+                .label(format!(
+                    "d = (0.14/μ) X, μ = {:.3} [{:.3}, {:.3}]",
+                    p.mu.value, p.mu.lo, p.mu.hi
+                ))
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 15, y)], red.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font((FONT, 12))
+            .position(SeriesLabelPosition::UpperLeft)
+            .draw()?;
+        root.present()?;
+    }
+    Ok(Some(s))
+}
+
+fn est(e: &Option<Estimate>) -> String {
+    e.as_ref().map_or("held (not varied)".into(), |e| {
+        format!("{:.3} [{:.3}, {:.3}]", e.value, e.lo, e.hi)
+    })
+}
+
+/// The figures and the HTML of the impact-law sections; empty when no
+/// run has a drag fit.
+pub fn render(d: &SweepData) -> Result<(Vec<Figure>, String), ReportError> {
+    let mut figs = Vec::new();
+    let mut html = String::new();
+    if !d.runs.iter().any(|r| drag_of(r).is_some()) {
+        return Ok((figs, html));
+    }
+    let fig_dir = d.dir.join("fig");
+    std::fs::create_dir_all(&fig_dir).map_err(ReportError::io(&fig_dir))?;
+    let mut emit = |name: &str, section: &str, caption: String, svg: Result<Option<String>, DE>| {
+        let (text, has) = match svg {
+            Ok(Some(s)) => (s, true),
+            Ok(None) => (no_data_svg(section, "no stored run has a fit"), false),
+            Err(e) => (no_data_svg(section, &format!("plot failed: {e}")), false),
+        };
+        let file = format!("fig/{name}.svg");
+        write_atomic(&d.dir.join(&file), text.as_bytes())?;
+        figs.push(Figure {
+            file: file.clone(),
+            section: section.to_string(),
+            caption,
+            has_data: has,
+        });
+        Ok::<String, ReportError>(file)
+    };
+    let pf = point_fits(d);
+    let _ = writeln!(
+        html,
+        "<h2 id=\"drag-law\">Drag law (Katsuragi &amp; Durian 2007)</h2>\n<p>Each run's penetration fitted to m z̈ = m g − k z − (m/d₁) ż² (z the depth of the ball's lowest point below the surface, positive down, zero at first contact), in its once-integrated form (linear in k/m and 1/d₁) from the first contact to where the ball stops going down. Runs whose ball came within one bead diameter of the floor, or left the bed, are left out and counted. Not in the study (extension).</p>\n<table class=\"runs\"><tr><th>point</th><th>fitted / runs</th><th>k [N/m]</th><th>d₁ [m]</th><th>R²</th><th>impact speed [m/s]</th><th>surface below the highest bead [m]</th><th>final depth [m]</th><th>left out</th></tr>"
+    );
+    for p in &pf {
+        let col = |f: &dyn Fn(&DragMetrics) -> Option<f64>| {
+            mean_sd(&p.fitted.iter().filter_map(f).collect::<Vec<_>>())
+        };
+        let out = [
+            ("floor", p.floor),
+            ("left the bed", p.left),
+            ("too few samples", p.too_few),
+        ]
+        .iter()
+        .filter(|x| x.1 > 0)
+        .map(|x| format!("{} {}", x.1, x.0))
+        .collect::<Vec<_>>()
+        .join(", ");
+        let _ = writeln!(
+            html,
+            "<tr><td>{}</td><td>{} / {}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            esc(&p.label),
+            p.fitted.len(),
+            p.runs,
+            fmt_ms(col(&|m| m.k), 3),
+            fmt_ms(col(&|m| m.d1), 3),
+            col(&|m| m.r2).map_or("—".into(), |(m, _)| format!("{m:.3}")),
+            fmt_ms(col(&|m| m.impact_speed), 3),
+            fmt_ms(col(&|m| m.surface_offset), 2),
+            fmt_ms(col(&|m| m.final_depth), 3),
+            if out.is_empty() { "—".into() } else { out },
+        );
+    }
+    html.push_str("</table>\n");
+    let x_name = d
+        .axis_columns
+        .first()
+        .cloned()
+        .unwrap_or_else(|| "point".into());
+    let f = emit(
+        "drag_summary",
+        "Drag law",
+        format!(
+            "k and d₁ of the drag law against {x_name}: mean ± 1 sample std over the fitted repetitions. Extension."
+        ),
+        drag_summary_svg(&pf, &x_name),
+    )?;
+    let _ = writeln!(
+        html,
+        "<figure><img src=\"{f}\" alt=\"k and d1\"><figcaption>k and d₁ against {}: mean ± 1 sample std (ddof = 1) over the fitted repetitions.</figcaption></figure>",
+        esc(&x_name)
+    );
+    for pt in &d.points {
+        let svg = depth_fit_svg(d, pt.point, &pt.label());
+        if matches!(svg, Ok(None)) {
+            continue;
+        }
+        let f = emit(
+            &format!("drag_depth_p{}", pt.point),
+            "Drag law",
+            format!(
+                "Ball depth against time from the first contact, {}: each fitted repetition (grey) and the drag law integrated with the point's mean k/m, d₁ and impact speed (red). Extension.",
+                pt.label()
+            ),
+            svg,
+        )?;
+        let _ = writeln!(
+            html,
+            "<figure><img src=\"{f}\" alt=\"depth fit\"><figcaption>Ball depth, {}: measured (grey, each fitted repetition) and the fitted drag law (red).</figcaption></figure>",
+            esc(&pt.label())
+        );
+    }
+
+    // Uehara's scaling, when the sweep varies the drop and the ball.
+    let pts: Vec<scaling::Point> = d.runs.iter().filter_map(uehara_point).collect();
+    let Some(fit) = scaling::fit(&pts) else {
+        return Ok((figs, html));
+    };
+    if fit.exponents[0].is_none() || fit.exponents[1..].iter().all(Option::is_none) {
+        return Ok((figs, html));
+    }
+    let pre = scaling::prefactor(&pts);
+    let _ = writeln!(
+        html,
+        "<h2 id=\"uehara\">Penetration depth scaling (Uehara et al. 2003)</h2>\n<p>d = (0.14/μ) (ρ_b/ρ_g)^1/2 D_b^2/3 H^1/3, H = h + d, with d the ball's final depth, h = v²/2g the free-fall height of its measured impact speed, ρ_g the grains' density. Fitted by least squares on ln d against ln H, ln D_b, ln(ρ_b/ρ_g) and an intercept, over {} runs (R² = {:.3}); intervals are 95% (Student's t). Not in the study (extension).</p>\n<table class=\"runs\"><tr><th>exponent of</th><th>fitted [95% interval]</th><th>Uehara</th><th>covered</th></tr>",
+        fit.points, fit.r2
+    );
+    for (j, name) in ["H = h + d", "D_b", "ρ_b/ρ_g"].iter().enumerate() {
+        let _ = writeln!(
+            html,
+            "<tr><td>{name}</td><td>{}</td><td>{:.3}</td><td>{}</td></tr>",
+            est(&fit.exponents[j]),
+            UEHARA[j],
+            fit.exponents[j].map_or("—", |e| if e.covers(UEHARA[j]) { "yes" } else { "no" })
+        );
+    }
+    if let Some(p) = &pre {
+        let _ = writeln!(
+            html,
+            "<tr><td>effective μ = 0.14 / prefactor (Uehara's exponents)</td><td>{:.3} [{:.3}, {:.3}]</td><td>tan(angle of repose)</td><td>—</td></tr>",
+            p.mu.value, p.mu.lo, p.mu.hi
+        );
+    }
+    html.push_str("</table>\n");
+    let f = emit(
+        "uehara",
+        "Penetration depth scaling",
+        "Final depth of every fitted run against Uehara's scaling variable, log–log, with d = (0.14/μ) X at the μ of the prefactor. Extension.".into(),
+        uehara_svg(&pts, pre.as_ref()),
+    )?;
+    let _ = writeln!(
+        html,
+        "<figure><img src=\"{f}\" alt=\"Uehara scaling\"><figcaption>Final depth against (ρ_b/ρ_g)^1/2 D_b^2/3 H^1/3, every fitted run; the line is Uehara's law at the fitted μ.</figcaption></figure>"
+    );
+    Ok((figs, html))
+}
