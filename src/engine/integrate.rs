@@ -296,18 +296,14 @@ impl Scheme for Gear {
 /// built column by column by running the implemented `translate` on the
 /// unit states, so the limit is that of the code, not of a textbook.
 pub fn spectral_radius<S: Scheme>(h: f64, zeta: f64) -> f64 {
-    let n = 4 + S::HIST;
     let (dt, w0) = (1.0, h);
-    let mut m = nalgebra::DMatrix::<f64>::zeros(n, n);
-    let mut hist = [V3::zeros(); 8];
-    for col in 0..n {
-        let mut s = vec![0.0; n];
-        s[col] = 1.0;
+    step_map_radius(4 + S::HIST, |s, out| {
         // State: [x_pred, v, vp, a, hist...] as the x components.
         let mut x = V3::new(s[0], 0.0, 0.0);
         let mut v = V3::new(s[1], 0.0, 0.0);
         let mut vp = V3::new(s[2], 0.0, 0.0);
         let mut a = V3::new(s[3], 0.0, 0.0);
+        let mut hist = [V3::zeros(); 8];
         for k in 0..S::HIST {
             hist[k] = V3::new(s[4 + k], 0.0, 0.0);
         }
@@ -322,12 +318,26 @@ pub fn spectral_radius<S: Scheme>(h: f64, zeta: f64) -> f64 {
             V3::new(a_new, 0.0, 0.0),
             dt,
         );
-        let out = [xn.x, v.x, vp.x, a.x];
+        out[..4].copy_from_slice(&[xn.x, v.x, vp.x, a.x]);
+        for k in 0..S::HIST {
+            out[4 + k] = hist[k].x;
+        }
+    })
+}
+
+/// The spectral radius of a linear step map on `n` state variables: its
+/// matrix built column by column by applying `step(state, next)` to the unit
+/// states, then its largest eigenvalue modulus (nalgebra).
+pub fn step_map_radius(n: usize, step: impl Fn(&[f64], &mut [f64])) -> f64 {
+    let mut m = nalgebra::DMatrix::<f64>::zeros(n, n);
+    let (mut s, mut out) = (vec![0.0; n], vec![0.0; n]);
+    for col in 0..n {
+        s.fill(0.0);
+        s[col] = 1.0;
+        out.fill(0.0);
+        step(&s, &mut out);
         for (r, o) in out.iter().enumerate() {
             m[(r, col)] = *o;
-        }
-        for k in 0..S::HIST {
-            m[(4 + k, col)] = hist[k].x;
         }
     }
     m.complex_eigenvalues()
@@ -337,11 +347,17 @@ pub fn spectral_radius<S: Scheme>(h: f64, zeta: f64) -> f64 {
 }
 
 /// The stability limit of scheme `S` on ω0·dt at damping ratio `zeta`: the
-/// first h at which the step's spectral radius exceeds 1 (found by a
-/// geometric scan from h = 0.01, then bisection to 1e-4 relative). `None`
-/// when stable up to h = 20.
+/// first h at which the step's spectral radius exceeds 1 (see
+/// [`first_unstable`]). `None` when stable up to h = 20.
 pub fn stability_limit<S: Scheme>(zeta: f64) -> Option<f64> {
-    let unstable = |h: f64| spectral_radius::<S>(h, zeta) > 1.0 + 1e-9;
+    first_unstable(|h| spectral_radius::<S>(h, zeta))
+}
+
+/// The largest h for which `radius(h)` stays at most 1 (to 1e-9): a
+/// geometric scan from h = 0.01 by 5%, then bisection to 1e-4 relative.
+/// `Some(0.0)` when already unstable at 0.01, `None` when stable up to 20.
+pub fn first_unstable(radius: impl Fn(f64) -> f64) -> Option<f64> {
+    let unstable = |h: f64| radius(h) > 1.0 + 1e-9;
     let mut lo = 0.01;
     if unstable(lo) {
         return Some(0.0);
@@ -392,6 +408,70 @@ pub fn describe(kind: SchemeKind) -> (u32, u32, &'static str) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Gear's step against the textbook predictor–corrector, written here
+    /// from the table and not from the code (Allen & Tildesley, §3.2): the
+    /// Nordsieck vector r = (x, v dt, a dt²/2!, x⁽³⁾ dt³/3!, x⁽⁴⁾ dt⁴/4!,
+    /// x⁽⁵⁾ dt⁵/5!) is predicted by Pascal's triangle, the force is taken at
+    /// the predicted x and v, and r += c Δ with Δ = a dt²/2 − r₂ and
+    /// c = (3/16, 251/360, 1, 11/18, 1/6, 1/60). The corrected position and
+    /// velocity agree step by step on a damped oscillator, which pins every
+    /// coefficient (the orders alone do not pin c₀: any c₀ keeps order 5).
+    #[test]
+    fn gear_is_the_textbook_predictor_corrector() {
+        const C: [f64; 6] = [
+            3.0 / 16.0,
+            251.0 / 360.0,
+            1.0,
+            11.0 / 18.0,
+            1.0 / 6.0,
+            1.0 / 60.0,
+        ];
+        let binom = |n: usize, k: usize| -> f64 {
+            (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64)
+        };
+        let (zeta, dt) = (0.1f64, 0.1);
+        let force = |x: f64, v: f64| -x - 2.0 * zeta * v;
+        // The textbook, from x = 1 at rest with the higher derivatives zero.
+        let mut r = [1.0, 0.0, force(1.0, 0.0) * dt * dt / 2.0, 0.0, 0.0, 0.0];
+        // The code, from the same state.
+        let (mut x, mut v, mut vp, mut a) = (
+            V3::new(1.0, 0.0, 0.0),
+            V3::zeros(),
+            V3::zeros(),
+            V3::zeros(),
+        );
+        let mut hist = [V3::zeros(); 4];
+        let a0 = V3::new(force(1.0, 0.0), 0.0, 0.0);
+        let mut xn = Gear::translate(true, &mut x, &mut v, &mut vp, &mut a, &mut hist, a0, dt);
+        let mut worst = 0.0f64;
+        for step in 0..300 {
+            let mut rp = [0.0; 6];
+            for (i, p) in rp.iter_mut().enumerate() {
+                *p = (i..6).map(|j| binom(j, i) * r[j]).sum();
+            }
+            let a_new = force(rp[0], rp[1] / dt);
+            let delta = a_new * dt * dt / 2.0 - rp[2];
+            for i in 0..6 {
+                r[i] = rp[i] + C[i] * delta;
+            }
+            x = xn;
+            let an = V3::new(force(x.x, vp.x), 0.0, 0.0);
+            xn = Gear::translate(false, &mut x, &mut v, &mut vp, &mut a, &mut hist, an, dt);
+            let err = (x.x - r[0]).abs().max((v.x - r[1] / dt).abs());
+            assert!(
+                err < 1e-12,
+                "step {step}: x {} vs {}, v {} vs {}",
+                x.x,
+                r[0],
+                v.x,
+                r[1] / dt
+            );
+            worst = worst.max(err);
+        }
+        // The oscillator really moved (and decayed) over the 30 periods/2π.
+        assert!(r[0].abs() < 0.5 && worst < 1e-12, "{r:?}");
+    }
 
     #[test]
     fn verlet_limit_matches_its_closed_form() {

@@ -22,6 +22,7 @@
 //! lacks 1/6 a dt² every step).
 
 use crate::engine::V3;
+use crate::engine::integrate::{first_unstable, step_map_radius};
 
 /// The study's Beeman variant (see the module).
 pub struct StudyBeeman;
@@ -59,10 +60,7 @@ impl StudyBeeman {
 /// column by column on the state (x, v, a_prev).
 pub fn spectral_radius(h: f64, zeta: f64, w: f64) -> f64 {
     let f = |x: f64, v: f64| -x - 2.0 * zeta * v;
-    let mut m = nalgebra::Matrix3::<f64>::zeros();
-    for col in 0..3 {
-        let mut s = [0.0; 3];
-        s[col] = 1.0;
+    step_map_radius(3, |s, out| {
         let (x, v, ap) = (
             V3::new(s[0], 0.0, 0.0),
             V3::new(s[1], 0.0, 0.0),
@@ -73,45 +71,15 @@ pub fn spectral_radius(h: f64, zeta: f64, w: f64) -> f64 {
         let (xe, ve) = (x + (xp - x) * w, v + (vp - v) * w);
         let a_p = V3::new(f(xe.x, ve.x), 0.0, 0.0);
         let vn = StudyBeeman::correct(&v, &a, &ap, &a_p, h);
-        m[(0, col)] = xp.x;
-        m[(1, col)] = vn.x;
-        m[(2, col)] = a.x;
-    }
-    m.complex_eigenvalues()
-        .iter()
-        .map(|z| z.norm())
-        .fold(0.0, f64::max)
+        out.copy_from_slice(&[xp.x, vn.x, a.x]);
+    })
 }
 
 /// The largest ω0·dt at which the study's scheme is stable on that
-/// oscillator (geometric scan from 0.01, then bisection to 1e-4 relative,
-/// as `integrate::stability_limit`); `None` when stable up to 20.
+/// oscillator (the scan and bisection of `integrate::first_unstable`);
+/// `None` when stable up to 20.
 pub fn stability_limit(zeta: f64, w: f64) -> Option<f64> {
-    let unstable = |h: f64| spectral_radius(h, zeta, w) > 1.0 + 1e-9;
-    let mut lo = 0.01;
-    if unstable(lo) {
-        return Some(0.0);
-    }
-    let mut hi = lo;
-    loop {
-        hi *= 1.05;
-        if hi > 20.0 {
-            return None;
-        }
-        if unstable(hi) {
-            break;
-        }
-        lo = hi;
-    }
-    while (hi - lo) > 1e-4 * hi {
-        let mid = 0.5 * (lo + hi);
-        if unstable(mid) {
-            hi = mid;
-        } else {
-            lo = mid;
-        }
-    }
-    Some(lo)
+    first_unstable(|h| spectral_radius(h, zeta, w))
 }
 
 #[cfg(test)]
