@@ -236,6 +236,41 @@ mod tests {
     }
 
     #[test]
+    fn few_points_get_students_t_not_the_normal_quantile() {
+        // 7 runs for 4 unknowns: 3 degrees of freedom, t = 3.18 where the
+        // normal quantile is 1.96. With t the intervals cover the truth
+        // 95% of the time (about 45 misses in 900); with 1.96 about 86%
+        // (about 125).
+        let pick = [
+            (0, 0, 0),
+            (0, 1, 1),
+            (1, 0, 2),
+            (1, 1, 3),
+            (2, 0, 1),
+            (2, 1, 0),
+            (0, 0, 3),
+        ];
+        let mut misses = 0;
+        for seed in 0..300 {
+            let all = synthetic(UEHARA, 0.3, 0.05, 1000 + seed);
+            let pts: Vec<Point> = pick
+                .iter()
+                .map(|&(d, r, h)| all[((d * 2 + r) * 4 + h) * 3])
+                .collect();
+            let f = fit(&pts).unwrap();
+            for j in 0..3 {
+                if !f.exponents[j].unwrap().covers(UEHARA[j]) {
+                    misses += 1;
+                }
+            }
+        }
+        assert!(
+            (20..=75).contains(&misses),
+            "{misses} of 900 intervals missed the truth (95% intervals: about 45)"
+        );
+    }
+
+    #[test]
     fn wrong_exponents_are_outside_the_intervals() {
         let f = fit(&synthetic([0.5, 0.4, 0.8], 0.3, 0.02, 3)).unwrap();
         for j in 0..3 {
