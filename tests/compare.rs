@@ -5,6 +5,9 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+mod common;
+use common::{file_url, require_chromium, screenshot};
+
 use cannonball::report::compare::{self, KE_AT};
 use cannonball::store::read_parquet;
 
@@ -204,47 +207,12 @@ fn compare_sets_both_profiles_side_by_side() {
         assert!(html.contains(k), "{k} listed as differing");
     }
     // Headless Chromium draws it (not blank).
-    if Command::new("chromium").arg("--version").output().is_err() {
-        panic!(
-            "chromium is not installed: run `apt-get install chromium` (CI does it in .ci/install)"
-        );
-    }
+    require_chromium();
     let profile = root.join("chromium-profile");
-    let shot = |url: &str, png: &Path| {
-        let o = Command::new("chromium")
-            .args([
-                "--headless",
-                "--no-sandbox",
-                "--disable-gpu",
-                "--disable-background-networking",
-                "--disable-component-update",
-                "--disable-sync",
-                "--no-first-run",
-                "--hide-scrollbars",
-                "--window-size=1200,2000",
-            ])
-            .arg(format!("--user-data-dir={}", profile.display()))
-            .arg(format!("--screenshot={}", png.display()))
-            .arg(url)
-            .output()
-            .unwrap();
-        assert!(
-            png.exists(),
-            "no screenshot: {}",
-            String::from_utf8_lossy(&o.stderr)
-        );
-        std::fs::metadata(png).unwrap().len()
-    };
     let blank = root.join("blank.html");
     std::fs::write(&blank, "<!DOCTYPE html><html><body></body></html>").unwrap();
-    let n_blank = shot(
-        &format!("file://{}", blank.canonicalize().unwrap().display()),
-        &root.join("blank.png"),
-    );
-    let n_page = shot(
-        &format!("file://{}", page.canonicalize().unwrap().display()),
-        &root.join("page.png"),
-    );
+    let n_blank = screenshot(&file_url(&blank), &root.join("blank.png"), &profile, None);
+    let n_page = screenshot(&file_url(&page), &root.join("page.png"), &profile, None);
     assert!(
         n_page > 10 * n_blank.max(1000),
         "page {n_page} bytes, blank {n_blank}"

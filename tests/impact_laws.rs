@@ -8,6 +8,9 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+mod common;
+use common::{file_url, screenshot};
+
 /// `scenarios/uehara.toml` cut down: 1600 beads in a 7 cm box, two
 /// diameters and two densities zipped into three balls, two heights, one
 /// repetition (6 runs, one bed).
@@ -125,45 +128,45 @@ fn a_tiny_uehara_sweep_fits_both_laws_and_its_page_renders() {
         "exponent of",
         "effective μ",
         "fig/uehara.svg",
-        "fig/drag_summary.svg",
     ] {
         assert!(html.contains(needle), "no {needle:?} on the page");
     }
-    for f in [
-        "fig/uehara.svg",
-        "fig/drag_summary.svg",
-        "fig/drag_depth_p0.svg",
-    ] {
+    // The figures: Uehara's log-log, k and d1 in the summaries, and the
+    // fitted law over the measured depth of every point.
+    let mut figs = vec![
+        "fig/uehara.svg".to_string(),
+        "fig/sum_drag_k_g0.svg".to_string(),
+        "fig/sum_drag_d1_g0.svg".to_string(),
+    ];
+    figs.extend((0..6).map(|p| format!("fig/depth_p{p}.svg")));
+    for f in &figs {
+        assert!(html.contains(f.as_str()), "{f} not on the page");
         let svg = std::fs::read_to_string(sweep.join(f)).unwrap();
         roxmltree::Document::parse(&svg).unwrap_or_else(|e| panic!("{f}: {e}"));
-        assert!(!svg.contains("no stored run has a fit"), "{f} has no data");
+        assert!(!svg.contains("No data"), "{f} has no data");
+        if f.contains("depth_p") {
+            assert!(
+                svg.contains("fitted to each repetition"),
+                "{f}: no fitted law"
+            );
+        }
+    }
+    // k and d1 per point in the summary table (polars, as every metric).
+    let csv = std::fs::read_to_string(sweep.join("summary.csv")).unwrap();
+    let head = csv.lines().next().unwrap();
+    for c in ["drag_k_mean", "drag_d1_mean", "drag_k_count"] {
+        assert!(
+            head.split(',').any(|h| h == c),
+            "summary.csv has no {c}: {head}"
+        );
     }
     // The page in headless Chromium: not blank.
-    let shot = d.join("page.png");
-    let out = Command::new("chromium")
-        .args([
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--no-first-run",
-            "--hide-scrollbars",
-        ])
-        .arg(format!("--user-data-dir={}", d.join("profile").display()))
-        .arg(format!("--screenshot={}", shot.display()))
-        .arg("--window-size=1200,2000")
-        .arg(format!("file://{}", sweep.join("index.html").display()))
-        .output()
-        .expect(
-            "chromium is not installed: run `apt-get install chromium` (CI does it in .ci/install)",
-        );
-    assert!(
-        shot.exists(),
-        "no screenshot: {}",
-        String::from_utf8_lossy(&out.stderr)
+    let n = screenshot(
+        &file_url(&sweep.join("index.html")),
+        &d.join("page.png"),
+        &d.join("profile"),
+        None,
     );
-    assert!(
-        std::fs::metadata(&shot).unwrap().len() > 20_000,
-        "a blank page"
-    );
+    assert!(n > 20_000, "a blank page ({n} bytes)");
     let _ = std::fs::remove_dir_all(&d);
 }

@@ -3,6 +3,9 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+mod common;
+use common::{file_url, require_chromium, screenshot};
+
 use cannonball::engine::{BodyInit, Phase, PhaseOutcome, StopReason, V3};
 use cannonball::report::{self, data};
 use cannonball::scenario::Params;
@@ -606,46 +609,9 @@ fn missing_data_figures_say_so() {
     assert!(html.contains("unstable"));
 }
 
-/// Screenshot `url`; `virtual_ms`: let that much (virtual) time pass first.
-fn screenshot(url: &str, png: &Path, profile: &Path, virtual_ms: Option<u32>) {
-    let out = std::process::Command::new("chromium")
-        .args([
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--disable-background-networking",
-            "--disable-component-update",
-            "--disable-sync",
-            "--no-first-run",
-            "--hide-scrollbars",
-        ])
-        .arg(format!("--user-data-dir={}", profile.display()))
-        .arg(format!("--screenshot={}", png.display()))
-        .arg("--window-size=1200,2000")
-        .args(virtual_ms.map(|ms| format!("--virtual-time-budget={ms}")))
-        .arg(url)
-        .output()
-        .expect(
-            "chromium is not installed: run `apt-get install chromium` (CI does it in .ci/install)",
-        );
-    assert!(
-        png.exists(),
-        "chromium wrote no screenshot: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
-
 #[test]
 fn page_renders_in_headless_chromium() {
-    if std::process::Command::new("chromium")
-        .arg("--version")
-        .output()
-        .is_err()
-    {
-        panic!(
-            "chromium is not installed: run `apt-get install chromium` (CI does it in .ci/install)"
-        );
-    }
+    require_chromium();
     let lay = Layout {
         trajectory_points: vec![0],
         ..Layout::default()
@@ -668,33 +634,15 @@ fn page_renders_in_headless_chromium() {
     let profile = dir.join("chromium-profile");
     let shot = dir.join("page.png");
     let shot_blank = dir.join("blank.png");
-    screenshot(
-        &format!("file://{}", blank.canonicalize().unwrap().display()),
-        &shot_blank,
-        &profile,
-        None,
-    );
-    screenshot(
-        &format!("file://{}", page.canonicalize().unwrap().display()),
-        &shot,
-        &profile,
-        None,
-    );
-    let n_page = std::fs::metadata(&shot).unwrap().len();
-    let n_blank = std::fs::metadata(&shot_blank).unwrap().len();
+    let n_blank = screenshot(&file_url(&blank), &shot_blank, &profile, None);
+    let n_page = screenshot(&file_url(&page), &shot, &profile, None);
     eprintln!("screenshot bytes: page {n_page}, blank {n_blank}");
     assert!(
         n_page > 10 * n_blank.max(1000),
         "page screenshot is not blank"
     );
     // The animation plays in the browser, offline: two moments differ.
-    let anim = format!(
-        "file://{}",
-        dir.join("fig/anim_p0.svg")
-            .canonicalize()
-            .unwrap()
-            .display()
-    );
+    let anim = file_url(&dir.join("fig/anim_p0.svg"));
     let (early, late) = (dir.join("anim_early.png"), dir.join("anim_late.png"));
     screenshot(&anim, &early, &profile, Some(50));
     let a = std::fs::read(&early).unwrap();

@@ -7,6 +7,7 @@ use std::fmt::Write as _;
 use std::io::BufRead;
 use std::path::Path;
 
+use super::esc;
 use crate::engine::BodyInit;
 use crate::scenario::params::Material;
 use crate::store::xyz::parse_xyz;
@@ -282,11 +283,4 @@ pub fn animation_svg(title: &str, frames: &[Frame], side: f64) -> Option<String>
     }
     s.push_str("</svg>\n");
     Some(s)
-}
-
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
 }

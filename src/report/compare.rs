@@ -11,13 +11,13 @@ use std::path::{Path, PathBuf};
 use plotters::prelude::*;
 use serde_json::Value;
 
-use super::ReportError;
 use super::data::{self, Aggregates, Band, Point, SETTLE_FRACTION, SweepData, value_text};
 use super::figures::{
-    ChartOpts, DE, ErrorSeries, FONT, GEO, GEO_BAND, H, Stat, W, band_at, color, errorbar_chart,
-    lin_log_chart, log_label, no_data_svg, x_desc, x_group, x_positions,
+    ChartOpts, DE, ErrorSeries, FONT, Figure, FigureSink, GEO, GEO_BAND, H, Stat, W, band_at,
+    color, errorbar_chart, lin_log_chart, log_label, x_desc, x_group, x_positions,
 };
 use super::page::flatten;
+use super::{ReportError, esc};
 use crate::store::write_atomic;
 
 /// The instants the side-by-side table reads the curves at [s] (the study's
@@ -155,13 +155,6 @@ pub fn pair_points<'a>(
         }
     }
     out
-}
-
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
 }
 
 /// One curve of an overlay: legend (None: not in the legend), colour,
@@ -335,8 +328,6 @@ pub fn build_compare(a: &Path, b: &Path, out: &Path) -> Result<PathBuf, ReportEr
         (sa.label.clone(), sb.label.clone())
     };
     let pairs = pair_points(&sa.data, &sb.data);
-    let fig_dir = out.join("fig");
-    std::fs::create_dir_all(&fig_dir).map_err(ReportError::io(&fig_dir))?;
     let t_max = sa.agg.t_max.max(sb.agg.t_max).max(1e-9);
     let group = x_group(&sa.data);
     let x_key = if group.is_empty() {
@@ -359,23 +350,13 @@ pub fn build_compare(a: &Path, b: &Path, out: &Path) -> Result<PathBuf, ReportEr
         }
     };
 
-    let mut figs: Vec<(String, String, String)> = Vec::new(); // (file, section, caption)
-    let mut emit = |name: &str,
-                    section: &str,
-                    caption: String,
-                    svg: Result<Option<String>, DE>,
-                    title: &str|
-     -> Result<(), ReportError> {
-        let text = match svg {
-            Ok(Some(s)) => s,
-            Ok(None) => no_data_svg(title, "neither sweep has this data"),
-            Err(e) => no_data_svg(title, &format!("plot failed: {e}")),
-        };
-        let file = format!("fig/{name}.svg");
-        write_atomic(&out.join(&file), text.as_bytes())?;
-        figs.push((file, section.to_string(), caption));
-        Ok(())
-    };
+    let mut sink = FigureSink::new(out, "neither sweep has this data")?;
+    let mut emit =
+        |name: &str,
+         section: &str,
+         caption: String,
+         svg: Result<Option<String>, DE>,
+         title: &str| { sink.emit(name, section, caption, svg, title).map(|_| ()) };
     let styles = (format!("solid: {la}"), format!("dashed: {lb}"));
 
     // Overlays: every swept value, both sides.
@@ -536,7 +517,16 @@ pub fn build_compare(a: &Path, b: &Path, out: &Path) -> Result<PathBuf, ReportEr
         )?;
     }
 
-    let html = page(&sa, &sb, (&la, &lb), &pairs, &value_of, &x_key, &figs, out);
+    let html = page(
+        &sa,
+        &sb,
+        (&la, &lb),
+        &pairs,
+        &value_of,
+        &x_key,
+        &sink.figs,
+        out,
+    );
     let path = out.join("index.html");
     write_atomic(&path, html.as_bytes())?;
     Ok(path)
@@ -576,7 +566,7 @@ fn page(
     pairs: &[(Option<&Point>, Option<&Point>)],
     value_of: &dyn Fn(Option<&Point>, Option<&Point>) -> String,
     x_key: &str,
-    figs: &[(String, String, String)],
+    figs: &[Figure],
     out: &Path,
 ) -> String {
     let mut h = String::new();
@@ -674,7 +664,13 @@ fn page(
 
     // Figures by section.
     let mut section = "";
-    for (file, sec, cap) in figs {
+    for Figure {
+        file,
+        section: sec,
+        caption: cap,
+        ..
+    } in figs
+    {
         if sec != section {
             section = sec;
             let _ = writeln!(h, "<h2>{}</h2>", esc(sec));

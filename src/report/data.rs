@@ -7,6 +7,7 @@ use polars::prelude::*;
 use serde_json::Value;
 
 use super::ReportError;
+use crate::analysis::drag::DragStatus;
 use crate::scenario::Params;
 use crate::store::schema::{self, Meta, SweepRecord};
 use crate::store::{GitState, Status, read_parquet};
@@ -29,7 +30,7 @@ pub const OBSERVABLES: [&str; 9] = [
 ];
 
 /// Per-run metrics summarised per point.
-pub const METRICS: [&str; 8] = [
+pub const METRICS: [&str; 10] = [
     "time_to_stabilisation",
     "bed_settle_time",
     "max_depth",
@@ -38,6 +39,9 @@ pub const METRICS: [&str; 8] = [
     "max_overlap_ratio",
     "mean_kinetic_energy",
     "mean_ball_speed",
+    // The drag law of the fitted runs (meta.json `drag`; others: none).
+    "drag_k",
+    "drag_d1",
 ];
 
 /// The bed counts as settled once the total kinetic energy stays below this
@@ -674,6 +678,13 @@ pub fn aggregate(d: &SweepData) -> Result<Aggregates, ReportError> {
         mv.get_mut("mean_ball_speed")
             .unwrap()
             .push(meanv("ball_speed"));
+        let drag = r
+            .meta
+            .as_ref()
+            .and_then(|m| m.drag.as_ref())
+            .filter(|m| m.status == DragStatus::Fitted);
+        mv.get_mut("drag_k").unwrap().push(drag.and_then(|m| m.k));
+        mv.get_mut("drag_d1").unwrap().push(drag.and_then(|m| m.d1));
     }
     let n = m_run.len();
     let mut cols = id_columns(m_run, m_point, m_rep, &d.axis_columns, m_axis);

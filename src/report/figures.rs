@@ -7,9 +7,9 @@ use std::path::Path;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use super::ReportError;
 use super::animate::{FRAME_SECONDS, SLICE_HALF, animation_svg, read_shot_frames};
 use super::data::{Aggregates, Band, Point, SETTLE_FRACTION, SweepData, value_text};
+use super::{ReportError, esc};
 use crate::scenario::params::Material;
 use crate::store::write_atomic;
 
@@ -44,13 +44,6 @@ pub(super) fn color(i: usize) -> RGBColor {
     C[i % C.len()]
 }
 
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
-}
-
 /// An SVG that states its data is missing instead of an empty frame.
 pub fn no_data_svg(title: &str, why: &str) -> String {
     format!(
@@ -67,6 +60,53 @@ pub fn no_data_svg(title: &str, why: &str) -> String {
 }
 
 pub(super) type DE = Box<dyn std::error::Error>;
+
+/// Writes each figure's SVG, or an SVG saying why it has no data, into a
+/// folder's `fig/`, and keeps the figures in page order.
+pub(super) struct FigureSink<'a> {
+    dir: &'a Path,
+    /// Why a figure whose data is absent has none (the sweep's words).
+    no_data: &'static str,
+    pub figs: Vec<Figure>,
+}
+
+impl<'a> FigureSink<'a> {
+    pub fn new(dir: &'a Path, no_data: &'static str) -> Result<Self, ReportError> {
+        let fig_dir = dir.join("fig");
+        std::fs::create_dir_all(&fig_dir).map_err(ReportError::io(&fig_dir))?;
+        Ok(FigureSink {
+            dir,
+            no_data,
+            figs: Vec::new(),
+        })
+    }
+
+    /// Write `fig/<name>.svg` and record it; returns its path relative to
+    /// the folder.
+    pub fn emit(
+        &mut self,
+        name: &str,
+        section: &str,
+        caption: String,
+        svg: Result<Option<String>, DE>,
+        title: &str,
+    ) -> Result<String, ReportError> {
+        let (text, has_data) = match svg {
+            Ok(Some(s)) => (s, true),
+            Ok(None) => (no_data_svg(title, self.no_data), false),
+            Err(e) => (no_data_svg(title, &format!("plot failed: {e}")), false),
+        };
+        let file = format!("fig/{name}.svg");
+        write_atomic(&self.dir.join(&file), text.as_bytes())?;
+        self.figs.push(Figure {
+            file: file.clone(),
+            section: section.to_string(),
+            caption,
+            has_data,
+        });
+        Ok(file)
+    }
+}
 
 fn pad_range(lo: f64, hi: f64, frac: f64) -> (f64, f64) {
     if !lo.is_finite() || !hi.is_finite() {
@@ -683,30 +723,13 @@ fn legend_of(p: &Point, panel: &str) -> String {
 
 /// Render every figure into `<dir>/fig/` and return them in page order.
 pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportError> {
-    let fig_dir = d.dir.join("fig");
-    std::fs::create_dir_all(&fig_dir).map_err(ReportError::io(&fig_dir))?;
-    let mut figs = Vec::new();
-    let mut emit = |name: &str,
-                    section: &str,
-                    caption: String,
-                    svg: Result<Option<String>, DE>,
-                    title: &str|
-     -> Result<(), ReportError> {
-        let (text, has) = match svg {
-            Ok(Some(s)) => (s, true),
-            Ok(None) => (no_data_svg(title, "no stored run has this data"), false),
-            Err(e) => (no_data_svg(title, &format!("plot failed: {e}")), false),
-        };
-        let file = format!("fig/{name}.svg");
-        write_atomic(&d.dir.join(&file), text.as_bytes())?;
-        figs.push(Figure {
-            file,
-            section: section.to_string(),
-            caption,
-            has_data: has,
-        });
-        Ok(())
-    };
+    let mut sink = FigureSink::new(&d.dir, "no stored run has this data")?;
+    let mut emit =
+        |name: &str,
+         section: &str,
+         caption: String,
+         svg: Result<Option<String>, DE>,
+         title: &str| { sink.emit(name, section, caption, svg, title).map(|_| ()) };
     let t_max = a.t_max.max(1e-9);
     let reps = |p: usize| -> usize {
         a.bands
@@ -791,7 +814,27 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
             svg,
             &title,
         )?;
+        if band("ball_depth").is_some() {
+            let title = format!("Ball depth vs time — {label}");
+            emit(
+                &format!("depth_p{}", p.point),
+                "Per swept value",
+                format!(
+                    "Ball depth (its lowest point below the highest bead's top) vs time for {label}, each of the N = {n} repetitions (grey), and for each fitted repetition the drag law m z̈ = m g − k z − (m/d₁) ż² of Katsuragi & Durian (2007) with its own fitted k and d₁, integrated from its first contact, its speed there and its local surface (red, dashed). Runs left out of the fit (ball near the floor, ball left the bed) have no red curve; the time axis ends at three times the longest fitted penetration. {}",
+                    mirrors(None)
+                ),
+                super::impact::depth_law_svg(d, p.point, &title, t_max),
+                &title,
+            )?;
+        }
     }
+
+    let has_drag = d.runs.iter().any(|r| {
+        r.meta
+            .as_ref()
+            .and_then(|m| m.drag.as_ref())
+            .is_some_and(|m| m.k.is_some())
+    });
 
     // Overlays and summaries, one panel per value of the later axes.
     for (g, (panel, pts)) in panels(d).into_iter().enumerate() {
@@ -960,7 +1003,25 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
                 "Energy dissipated in the shot",
                 None,
             ),
+            (
+                "drag_k",
+                "sum_drag_k",
+                "k [N/m]",
+                "Drag-law k (Katsuragi–Durian, fitted runs)",
+                None,
+            ),
+            (
+                "drag_d1",
+                "sum_drag_d1",
+                "d₁ [m]",
+                "Drag-law d₁ (Katsuragi–Durian, fitted runs)",
+                None,
+            ),
         ] {
+            // The drag law's summaries only for sweeps with a fitted run.
+            if metric.starts_with("drag_") && !has_drag {
+                continue;
+            }
             let pts_e = series_of(metric);
             let title = format!("{what}{suffix}");
             let svg = if pts_e.is_empty() {
@@ -1057,7 +1118,7 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
         )?;
     }
     let _ = value_text;
-    Ok(figs)
+    Ok(sink.figs)
 }
 
 /// The animations of the impact: per point, the first done repetition that

@@ -11,26 +11,12 @@ use std::fmt::Write as _;
 
 use plotters::prelude::*;
 
-use super::ReportError;
 use super::data::{RunInfo, SweepData};
-use super::figures::{Figure, no_data_svg};
+use super::figures::{DE, FONT, Figure, FigureSink, H, W};
+use super::{ReportError, esc};
 use crate::analysis::drag::{self, DragMetrics, DragStatus};
 use crate::analysis::scaling::{self, Estimate, UEHARA};
 use crate::scenario::params::{MassRule, Params};
-use crate::store::write_atomic;
-
-const W: u32 = 640;
-const H: u32 = 420;
-const FONT: &str = "sans-serif";
-type DE = Box<dyn std::error::Error>;
-/// A point's x, and its (mean, std) of k and of d₁.
-type Row = (f64, (f64, f64), (f64, f64));
-
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-}
 
 fn drag_of(r: &RunInfo) -> Option<&DragMetrics> {
     r.meta.as_ref()?.drag.as_ref()
@@ -90,7 +76,6 @@ fn mean_sd(x: &[f64]) -> Option<(f64, f64)> {
 /// Per point: the fitted runs' k, d₁, R², impact speed and final depth.
 struct PointFit {
     label: String,
-    x: Option<f64>,
     runs: usize,
     fitted: Vec<DragMetrics>,
     floor: usize,
@@ -107,7 +92,6 @@ fn point_fits(d: &SweepData) -> Vec<PointFit> {
             let count = |s| with.iter().filter(|m| m.status == s).count();
             PointFit {
                 label: pt.label(),
-                x: pt.axis_values.first().and_then(|v| v.1.parse().ok()),
                 runs: runs.len(),
                 fitted: with
                     .iter()
@@ -126,152 +110,124 @@ fn fmt_ms(v: Option<(f64, f64)>, prec: usize) -> String {
     v.map_or("—".into(), |(m, s)| format!("{m:.prec$e} ± {s:.1e}"))
 }
 
-/// k and d₁ against the first swept parameter, mean ± sample std.
-fn drag_summary_svg(pf: &[PointFit], x_name: &str) -> Result<Option<String>, DE> {
-    let rows: Vec<Row> = pf
-        .iter()
-        .enumerate()
-        .filter_map(|(i, p)| {
-            let k: Vec<f64> = p.fitted.iter().filter_map(|m| m.k).collect();
-            let d1: Vec<f64> = p.fitted.iter().filter_map(|m| m.d1).collect();
-            Some((p.x.unwrap_or(i as f64), mean_sd(&k)?, mean_sd(&d1)?))
-        })
-        .collect();
-    if rows.is_empty() {
-        return Ok(None);
-    }
-    let mut s = String::new();
-    {
-        let root = SVGBackend::with_string(&mut s, (2 * W, H)).into_drawing_area();
-        root.fill(&WHITE)?;
-        let halves = root.split_evenly((1, 2));
-        for (half, (name, get)) in halves.iter().zip([
-            ("k [N/m]", &(|r: &Row| r.1) as &dyn Fn(&Row) -> (f64, f64)),
-            ("d₁ [m]", &|r: &Row| r.2),
-        ]) {
-            let (x0, x1) = rows
-                .iter()
-                .fold((f64::MAX, f64::MIN), |a, r| (a.0.min(r.0), a.1.max(r.0)));
-            let pad = ((x1 - x0) * 0.1).max(1e-9 + x0.abs() * 0.05);
-            let y1 = rows.iter().map(|r| get(r).0 + get(r).1).fold(0.0, f64::max) * 1.15;
-            let mut chart = ChartBuilder::on(half)
-                .caption(format!("{name} against {x_name}"), (FONT, 15))
-                .margin(10)
-                .x_label_area_size(40)
-                .y_label_area_size(70)
-                .build_cartesian_2d(x0 - pad..x1 + pad, 0.0..y1.max(1e-12))?;
-            chart
-                .configure_mesh()
-                .x_desc(x_name)
-                .y_desc(name)
-                .label_style((FONT, 12))
-                .draw()?;
-            let c = RGBColor(31, 119, 180);
-            chart.draw_series(rows.iter().map(|r| {
-                let (m, sd) = get(r);
-                PathElement::new(vec![(r.0, m - sd), (r.0, m + sd)], c.stroke_width(2))
-            }))?;
-            chart.draw_series(
-                rows.iter()
-                    .map(|r| Circle::new((r.0, get(r).0), 4, c.filled())),
-            )?;
-        }
-        root.present()?;
-    }
-    Ok(Some(s))
-}
-
-/// One point's measured depth against time from contact (every fitted
-/// repetition) and the law integrated with the point's mean k/m, d₁ and
-/// impact speed.
-fn depth_fit_svg(d: &SweepData, point: usize, label: &str) -> Result<Option<String>, DE> {
-    let mut curves: Vec<Vec<(f64, f64)>> = Vec::new();
-    let (mut kms, mut d1s, mut v0s, mut g) = (Vec::new(), Vec::new(), Vec::new(), 9.81);
+/// The per-point depth figure (report::figures, "Per swept value"): each
+/// repetition's ball depth below the highest bead's top against shot time
+/// (grey) and, for every fitted repetition, the drag law integrated from
+/// its own k/m, d₁ and surface speed, started at its first contact and its
+/// local surface (red). `None` when no run of the point has a depth.
+pub(super) fn depth_law_svg(
+    d: &SweepData,
+    point: usize,
+    title: &str,
+    t_max: f64,
+) -> Result<Option<String>, DE> {
+    let mut measured: Vec<Vec<(f64, f64)>> = Vec::new();
+    let mut laws: Vec<Vec<(f64, f64)>> = Vec::new();
     for (ri, r) in d.runs.iter().enumerate() {
         if r.point != point {
             continue;
         }
-        let (Some(m), Some(s)) = (drag_of(r), d.series.get(&ri)) else {
+        let Some(z) = d
+            .series
+            .get(&ri)
+            .and_then(|s| Some((&s.t, s.cols.get("ball_depth")?)))
+        else {
             continue;
         };
-        if m.status != DragStatus::Fitted {
+        measured.push(
+            z.0.iter()
+                .zip(z.1)
+                .filter_map(|(&t, z)| Some((t, (*z)?)))
+                .collect(),
+        );
+        let Some(m) = drag_of(r).filter(|m| m.status == DragStatus::Fitted) else {
             continue;
-        }
+        };
         let (Some(k), Some(d1), Some(v0), Some(tc)) = (m.k, m.d1, m.surface_speed, m.t_contact)
         else {
             continue;
         };
         let offset = m.surface_offset.unwrap_or(0.0);
-        g = g_of(&r.params);
-        kms.push(k / r.params.ball.mass);
-        d1s.push(d1);
-        v0s.push(v0);
-        let Some(z) = s.cols.get("ball_depth") else {
-            continue;
-        };
-        curves.push(
-            s.t.iter()
-                .zip(z)
-                .filter_map(|(&t, z)| Some((t - tc, (*z)? - offset)))
-                .filter(|(t, _)| *t >= -0.005)
-                .collect(),
+        let law = drag::integrate(
+            k / r.params.ball.mass,
+            d1,
+            g_of(&r.params),
+            v0,
+            1e-5,
+            1_000_000,
         );
+        laws.push(law.into_iter().map(|(t, z)| (tc + t, offset + z)).collect());
     }
-    let (Some((km, _)), Some((d1, _)), Some((v0, _))) =
-        (mean_sd(&kms), mean_sd(&d1s), mean_sd(&v0s))
-    else {
+    if measured.iter().all(Vec::is_empty) {
         return Ok(None);
-    };
-    let law = drag::integrate(km, d1, g, v0, 1e-5, 1_000_000);
-    let t_end = law.last().map_or(0.1, |p| p.0) * 1.6;
-    let zmax = curves
+    }
+    // The penetration is over long before a shot's end: show three times
+    // the longest fitted one when there are fits.
+    let t_end = laws
         .iter()
-        .flatten()
-        .chain(law.iter())
-        .filter(|p| p.0 <= t_end)
-        .map(|p| p.1)
-        .fold(0.0, f64::max);
+        .filter_map(|l| l.last().map(|p| p.0))
+        .fold(None, |a: Option<f64>, t| Some(a.map_or(t, |a| a.max(t))))
+        .map_or(t_max, |t| (3.0 * t).min(t_max))
+        .max(1e-6);
+    let shown = || {
+        measured
+            .iter()
+            .chain(&laws)
+            .flatten()
+            .filter(|p| p.0 <= t_end)
+            .map(|p| p.1)
+    };
+    let zmax = shown().fold(0.0, f64::max).max(1e-6);
+    let zmin = shown().fold(0.0, f64::min).max(-zmax);
     let mut s = String::new();
     {
         let root = SVGBackend::with_string(&mut s, (W, H)).into_drawing_area();
         root.fill(&WHITE)?;
         let mut chart = ChartBuilder::on(&root)
-            .caption(format!("Ball depth, {label}"), (FONT, 15))
+            .caption(title, (FONT, 15))
             .margin(10)
             .x_label_area_size(40)
             .y_label_area_size(70)
-            .build_cartesian_2d(
-                -0.005..t_end,
-                (zmax * 1.15).max(1e-6)..-0.1 * zmax.max(1e-6),
-            )?;
+            .build_cartesian_2d(0.0..t_end, (zmax * 1.1)..(zmin - 0.1 * zmax))?;
         chart
             .configure_mesh()
-            .x_desc("time from first contact [s]")
-            .y_desc("depth below the surface [m] (down)")
+            .x_desc("time [s]")
+            .y_desc("ball depth [m] (below the highest bead's top, down)")
             .label_style((FONT, 12))
             .draw()?;
         let grey = RGBColor(120, 120, 120);
-        for (i, c) in curves.iter().enumerate() {
-            let e = chart.draw_series(LineSeries::new(c.clone(), grey.stroke_width(1)))?;
+        for (i, c) in measured.iter().enumerate() {
+            let e = chart.draw_series(LineSeries::new(
+                c.iter().copied().filter(|p| p.0 <= t_end),
+                grey.stroke_width(1),
+            ))?;
             if i == 0 {
-                e.label("measured (each repetition)").legend(move |(x, y)| {
+                e.label("measured, each repetition").legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 15, y)], grey.stroke_width(1))
                 });
             }
         }
         let red = RGBColor(214, 39, 40);
-        chart
-            .draw_series(LineSeries::new(law, red.stroke_width(3)))?
-            .label(format!(
-                "m z̈ = m g − k z − (m/d₁) ż²: k/m = {km:.3e} 1/s², d₁ = {d1:.3e} m"
-            ))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], red.stroke_width(3)));
+        for (i, l) in laws.iter().enumerate() {
+            let e = chart.draw_series(DashedLineSeries::new(
+                l.iter().copied().filter(|p| p.0 <= t_end),
+                6,
+                4,
+                red.stroke_width(2),
+            ))?;
+            if i == 0 {
+                e.label("m z̈ = m g − k z − (m/d₁) ż², fitted to each repetition")
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 15, y)], red.stroke_width(2))
+                    });
+            }
+        }
         chart
             .configure_series_labels()
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
             .label_font((FONT, 11))
-            .position(SeriesLabelPosition::LowerRight)
+            .position(SeriesLabelPosition::UpperRight)
             .draw()?;
         root.present()?;
     }
@@ -359,29 +315,11 @@ fn est(e: &Option<Estimate>) -> String {
 /// The figures and the HTML of the impact-law sections; empty when no
 /// run has a drag fit.
 pub fn render(d: &SweepData) -> Result<(Vec<Figure>, String), ReportError> {
-    let mut figs = Vec::new();
     let mut html = String::new();
     if !d.runs.iter().any(|r| drag_of(r).is_some()) {
-        return Ok((figs, html));
+        return Ok((Vec::new(), html));
     }
-    let fig_dir = d.dir.join("fig");
-    std::fs::create_dir_all(&fig_dir).map_err(ReportError::io(&fig_dir))?;
-    let mut emit = |name: &str, section: &str, caption: String, svg: Result<Option<String>, DE>| {
-        let (text, has) = match svg {
-            Ok(Some(s)) => (s, true),
-            Ok(None) => (no_data_svg(section, "no stored run has a fit"), false),
-            Err(e) => (no_data_svg(section, &format!("plot failed: {e}")), false),
-        };
-        let file = format!("fig/{name}.svg");
-        write_atomic(&d.dir.join(&file), text.as_bytes())?;
-        figs.push(Figure {
-            file: file.clone(),
-            section: section.to_string(),
-            caption,
-            has_data: has,
-        });
-        Ok::<String, ReportError>(file)
-    };
+    let mut sink = FigureSink::new(&d.dir, "no stored run has a fit")?;
     let pf = point_fits(d);
     let _ = writeln!(
         html,
@@ -417,52 +355,18 @@ pub fn render(d: &SweepData) -> Result<(Vec<Figure>, String), ReportError> {
         );
     }
     html.push_str("</table>\n");
-    let x_name = d
-        .axis_columns
-        .first()
-        .cloned()
-        .unwrap_or_else(|| "point".into());
-    let f = emit(
-        "drag_summary",
-        "Drag law",
-        format!(
-            "k and d₁ of the drag law against {x_name}: mean ± 1 sample std over the fitted repetitions. Extension."
-        ),
-        drag_summary_svg(&pf, &x_name),
-    )?;
     let _ = writeln!(
         html,
-        "<figure><img src=\"{f}\" alt=\"k and d1\"><figcaption>k and d₁ against {}: mean ± 1 sample std (ddof = 1) over the fitted repetitions.</figcaption></figure>",
-        esc(&x_name)
+        "<p>k and d₁ against the swept parameter are in the summaries (<em>Drag-law k</em>, <em>Drag-law d₁</em>), and each point's depth figure (<em>Per swept value</em>) draws the law fitted to each repetition over its measured depth.</p>"
     );
-    for pt in &d.points {
-        let svg = depth_fit_svg(d, pt.point, &pt.label());
-        if matches!(svg, Ok(None)) {
-            continue;
-        }
-        let f = emit(
-            &format!("drag_depth_p{}", pt.point),
-            "Drag law",
-            format!(
-                "Ball depth against time from the first contact, {}: each fitted repetition (grey) and the drag law integrated with the point's mean k/m, d₁ and impact speed (red). Extension.",
-                pt.label()
-            ),
-            svg,
-        )?;
-        let _ = writeln!(
-            html,
-            "<figure><img src=\"{f}\" alt=\"depth fit\"><figcaption>Ball depth, {}: measured (grey, each fitted repetition) and the fitted drag law (red).</figcaption></figure>",
-            esc(&pt.label())
-        );
-    }
 
     // Uehara's scaling, when the sweep varies the drop and the ball.
     let pts: Vec<scaling::Point> = d.runs.iter().filter_map(uehara_point).collect();
     let Some(fit) = scaling::fit(&pts) else {
-        return Ok((figs, html));
+        return Ok((sink.figs, html));
     };
     if fit.exponents[0].is_none() || fit.exponents[1..].iter().all(Option::is_none) {
-        return Ok((figs, html));
+        return Ok((sink.figs, html));
     }
     let pre = scaling::prefactor(&pts);
     let _ = writeln!(
@@ -487,15 +391,16 @@ pub fn render(d: &SweepData) -> Result<(Vec<Figure>, String), ReportError> {
         );
     }
     html.push_str("</table>\n");
-    let f = emit(
+    let f = sink.emit(
         "uehara",
         "Penetration depth scaling",
         "Final depth of every fitted run against Uehara's scaling variable, log–log, with d = (0.14/μ) X at the μ of the prefactor. Extension.".into(),
         uehara_svg(&pts, pre.as_ref()),
+        "Penetration depth scaling",
     )?;
     let _ = writeln!(
         html,
         "<figure><img src=\"{f}\" alt=\"Uehara scaling\"><figcaption>Final depth against (ρ_b/ρ_g)^1/2 D_b^2/3 H^1/3, every fitted run; the line is Uehara's law at the fitted μ.</figcaption></figure>"
     );
-    Ok((figs, html))
+    Ok((sink.figs, html))
 }

@@ -74,6 +74,14 @@ pub fn build_report(dir: &Path) -> Result<PathBuf, ReportError> {
     Ok(out)
 }
 
+/// Escape text for HTML and SVG (element text and quoted attributes).
+pub(crate) fn esc(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
 fn write_csv(path: &Path, df: &mut DataFrame) -> Result<(), ReportError> {
     let mut buf = Vec::new();
     CsvWriter::new(&mut buf)

@@ -17,16 +17,15 @@ use std::fmt::Write as _;
 use plotters::coord::combinators::IntoLogRange;
 use plotters::prelude::*;
 
-use super::ReportError;
 use super::data::{RunInfo, RunSeries, SweepData};
-use super::figures::{Figure, no_data_svg};
+use super::figures::{DE, Figure, FigureSink};
+use super::{ReportError, esc};
 use crate::scenario::params::Scheme;
-use crate::store::{Status, write_atomic};
+use crate::store::Status;
 
 const W: u32 = 640;
 const H: u32 = 420;
 const FONT: &str = "sans-serif";
-type DE = Box<dyn std::error::Error>;
 
 /// The window after the first contact over which problem (b) compares the
 /// ball's trajectory [s].
@@ -39,13 +38,6 @@ fn color(s: Scheme) -> RGBColor {
         Scheme::Euler => RGBColor(44, 160, 44),
         Scheme::Gear => RGBColor(214, 39, 40),
     }
-}
-
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
 }
 
 /// One point of a work–precision curve: a (scheme, dt) averaged over its
@@ -705,25 +697,10 @@ fn stability_svg(d: &SweepData) -> Result<Option<String>, DE> {
 /// The figures and the HTML of the numerics sections, written into the
 /// sweep folder's `fig/`.
 pub fn render(d: &SweepData) -> Result<(Vec<Figure>, String), ReportError> {
-    let fig_dir = d.dir.join("fig");
-    std::fs::create_dir_all(&fig_dir).map_err(ReportError::io(&fig_dir))?;
-    let mut figs = Vec::new();
+    let mut sink = FigureSink::new(&d.dir, "no stored run has this data")?;
     let mut html = String::new();
     let mut emit = |name: &str, section: &str, caption: String, svg: Result<Option<String>, DE>| {
-        let (text, has) = match svg {
-            Ok(Some(s)) => (s, true),
-            Ok(None) => (no_data_svg(section, "no stored run has this data"), false),
-            Err(e) => (no_data_svg(section, &format!("plot failed: {e}")), false),
-        };
-        let file = format!("fig/{name}.svg");
-        write_atomic(&d.dir.join(&file), text.as_bytes())?;
-        figs.push(Figure {
-            file,
-            section: section.to_string(),
-            caption,
-            has_data: has,
-        });
-        Ok::<(), ReportError>(())
+        sink.emit(name, section, caption, svg, section).map(|_| ())
     };
     emit(
         "residual_wall",
@@ -748,7 +725,7 @@ pub fn render(d: &SweepData) -> Result<(Vec<Figure>, String), ReportError> {
         .iter()
         .any(|c| c == "integrator.scheme" || c.starts_with("integrator.dt"));
     if metrics.is_empty() || !schemes_axis {
-        return Ok((figs, html));
+        return Ok((sink.figs, html));
     }
     let _ = writeln!(
         html,
@@ -831,7 +808,7 @@ pub fn render(d: &SweepData) -> Result<(Vec<Figure>, String), ReportError> {
         }
         let _ = writeln!(html, "</table></details>");
     }
-    Ok((figs, html))
+    Ok((sink.figs, html))
 }
 
 fn has_fraction_axis(d: &SweepData) -> bool {

@@ -8,15 +8,9 @@ use std::fmt::Write as _;
 use serde_json::Value;
 
 use super::data::{Aggregates, SETTLE_FRACTION, SweepData, value_text};
+use super::esc;
 use super::figures::Figure;
 use crate::scenario::Params;
-
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
-}
 
 /// Flatten a JSON object into dotted keys.
 pub fn flatten(v: &Value, prefix: &str, out: &mut BTreeMap<String, Value>) {

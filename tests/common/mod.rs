@@ -82,3 +82,58 @@ pub fn schemes() -> [Scheme; 4] {
 pub fn rel(a: f64, b: f64) -> f64 {
     ((a - b) / b).abs()
 }
+
+/// Why a test that needs Chromium cannot run.
+pub const NO_CHROMIUM: &str =
+    "chromium is not installed: run `apt-get install chromium` (CI does it in .ci/install)";
+
+/// Panic (never skip) when Chromium is not there: the report tests need it.
+pub fn require_chromium() {
+    if std::process::Command::new("chromium")
+        .arg("--version")
+        .output()
+        .is_err()
+    {
+        panic!("{NO_CHROMIUM}");
+    }
+}
+
+/// Screenshot `url` (1200 × 2000) with headless Chromium into `png`, with
+/// its profile in `profile`; `virtual_ms`: let that much virtual time pass
+/// first. Returns the screenshot's size in bytes.
+pub fn screenshot(
+    url: &str,
+    png: &std::path::Path,
+    profile: &std::path::Path,
+    virtual_ms: Option<u32>,
+) -> u64 {
+    let out = std::process::Command::new("chromium")
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--no-first-run",
+            "--hide-scrollbars",
+            "--window-size=1200,2000",
+        ])
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .arg(format!("--screenshot={}", png.display()))
+        .args(virtual_ms.map(|ms| format!("--virtual-time-budget={ms}")))
+        .arg(url)
+        .output()
+        .expect(NO_CHROMIUM);
+    assert!(
+        png.exists(),
+        "chromium wrote no screenshot: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    std::fs::metadata(png).unwrap().len()
+}
+
+/// The `file://` address of a file that exists.
+pub fn file_url(p: &std::path::Path) -> String {
+    format!("file://{}", p.canonicalize().unwrap().display())
+}
