@@ -13,7 +13,7 @@ use cannonball::engine::run::Collect;
 use cannonball::engine::{self, Phase, Sample, Sink, Snapshot};
 use cannonball::exec::checkpoint::{self, CheckpointFile};
 use cannonball::scenario::Params;
-use cannonball::scenario::params::{Scheme, Tangential};
+use cannonball::scenario::params::{Profile, Scheme, Tangential};
 use cannonball::store;
 
 fn tmp(tag: &str) -> PathBuf {
@@ -155,6 +155,43 @@ fn resumed_runs_are_bit_identical_for_every_scheme_and_history() {
             check_resume(&p, Phase::Shot, 3000);
         }
     }
+}
+
+#[test]
+fn study_code_runs_resume_with_their_stop_window() {
+    // The study's stop rule keeps the last `window` kinetic energies. With
+    // a threshold no energy change reaches, the window freezes once full
+    // (the study's rule keeps no energy while the condition holds) and the
+    // phase ends at the first check after min_time, its detail quoting the
+    // window's mean: a resumed run that lost the window would refill it
+    // with later energies and quote another mean.
+    let mut p = Params::defaults_for(Profile::StudyCode);
+    p.bed.count = 120;
+    p.container.side = 0.12;
+    p.ball.diameter = 0.04;
+    p.ball.mass = 0.3;
+    p.ball.speed = 3.0;
+    p.ball.gap = 0.005;
+    p.output.sample_every = 5e-4;
+    p.settle.window_steps = 100;
+    p.settle.min_time = 0.04;
+    p.settle.max_time = 0.06;
+    p.settle.ke_threshold = 1e3;
+    p.stop.window_steps = 100;
+    p.stop.min_time = 0.03;
+    p.stop.max_time = 0.05;
+    p.stop.ke_threshold = 1e3;
+    let mut plain = Collect::default();
+    let (o, _, _) = engine::simulate(&p, None, &mut plain).unwrap();
+    for phase in [o.settle.as_ref().unwrap(), o.shot.as_ref().unwrap()] {
+        assert!(
+            phase.detail.contains("the study's rule"),
+            "ends by the window: {phase:?}"
+        );
+    }
+    // At dt = 5e-5 s: 800 settle steps and 600 shot steps before min_time.
+    check_resume(&p, Phase::Settle, 700);
+    check_resume(&p, Phase::Shot, 450);
 }
 
 /// Snapshots at every step of the shot; keeps the last one before the

@@ -270,7 +270,14 @@ fn run_phase(
     let frame_every = p.output.trajectory_every.map(|t| steps_for(t, dt));
     let max_steps = (rules.max_time / dt).round() as u64;
     let (mut book, mut ke_prev) = match resume {
-        Some(c) => (c.book, c.ke_prev),
+        Some(c) => {
+            // The study's window as it stood (its first check ran before
+            // the snapshot).
+            if let (Some(_), Some(st)) = (&rules.study, c.study) {
+                rules.study = Some(st);
+            }
+            (c.book, c.ke_prev)
+        }
         None => {
             let mut first = w.observe(surface);
             let mut book = EnergyBook::new(&first);
@@ -278,6 +285,10 @@ fn run_phase(
             sink.sample(&Sample { phase, obs: first });
             if frame_every.is_some() {
                 sink.frame(phase, w);
+            }
+            if let Some(r) = &mut rules.study {
+                // The study checks before every step, the first state included.
+                let _ = r.check(w.time, dt, study::kinetic_energy(w), false);
             }
             (book, first.kinetic_energy)
         }
@@ -293,10 +304,6 @@ fn run_phase(
         max_energy_residual_ratio: book.max_ratio,
         max_energy_gain_ratio: book.max_gain_ratio,
     };
-    if let Some(r) = &mut rules.study {
-        // The study checks before every step, the first state included.
-        let _ = r.check(w.time, dt, study::kinetic_energy(w), false);
-    }
     loop {
         w.step();
         let s = w.counters.steps;
@@ -378,50 +385,53 @@ fn run_phase(
             if let Some(why) = energy_guard(p, &note, &o) {
                 return end(w, &book, StopReason::Unstable, why);
             }
-            if rules.study.is_some() {
-                // The study's rules ran above, every step.
-                continue;
-            }
-            if let Some(what) = w.escaped(p.container.escape_height) {
-                return end(w, &book, StopReason::Escaped, what);
-            }
-            if w.time >= rules.min_time - 0.5 * dt {
-                if ke < rules.ke_threshold {
+            // Under study-code its rules ran above, every step.
+            if rules.study.is_none() {
+                if let Some(what) = w.escaped(p.container.escape_height) {
+                    return end(w, &book, StopReason::Escaped, what);
+                }
+                if w.time >= rules.min_time - 0.5 * dt {
+                    if ke < rules.ke_threshold {
+                        return end(
+                            w,
+                            &book,
+                            StopReason::Settled,
+                            format!("kinetic energy {ke:.3e} J < {}", rules.ke_threshold),
+                        );
+                    }
+                    if (ke - ke_prev).abs() < rules.delta_threshold {
+                        return end(
+                            w,
+                            &book,
+                            StopReason::Stagnant,
+                            format!(
+                                "kinetic energy changed by {:.3e} J over {} steps",
+                                (ke - ke_prev).abs(),
+                                rules.window
+                            ),
+                        );
+                    }
+                }
+                ke_prev = ke;
+                if at_end {
                     return end(
                         w,
                         &book,
-                        StopReason::Settled,
-                        format!("kinetic energy {ke:.3e} J < {}", rules.ke_threshold),
+                        StopReason::TimeLimit,
+                        format!("reached {} s", rules.max_time),
                     );
                 }
-                if (ke - ke_prev).abs() < rules.delta_threshold {
-                    return end(
-                        w,
-                        &book,
-                        StopReason::Stagnant,
-                        format!(
-                            "kinetic energy changed by {:.3e} J over {} steps",
-                            (ke - ke_prev).abs(),
-                            rules.window
-                        ),
-                    );
-                }
-            }
-            ke_prev = ke;
-            if at_end {
-                return end(
-                    w,
-                    &book,
-                    StopReason::TimeLimit,
-                    format!("reached {} s", rules.max_time),
-                );
             }
         }
         if checkpoints && sink.checkpoint_due() {
             sink.checkpoint(&Snapshot {
                 phase,
                 world: w.snapshot(),
-                cursor: Cursor { ke_prev, book },
+                cursor: Cursor {
+                    ke_prev,
+                    book,
+                    study: rules.study.clone(),
+                },
                 shot: shot.cloned(),
             });
         }
@@ -636,10 +646,6 @@ pub fn resume(
     snap: Snapshot,
     sink: &mut dyn Sink,
 ) -> Result<(RunOutcome, PreparedBed, World), EngineError> {
-    if p.profile == Profile::StudyCode {
-        // Its stop rule's window is not part of a snapshot.
-        return Err(SnapshotError("the study-code profile has no checkpoints".into()).into());
-    }
     match snap.phase {
         Phase::Settle => {
             let t0 = std::time::Instant::now();

@@ -33,6 +33,7 @@ use super::V3;
 use super::bodies::{Bodies, BodyInit};
 use super::observe::Phase;
 use super::run::{EnergyBook, PhaseOutcome, PreparedBed};
+use super::study::stop::StudyStop;
 use super::world::{Counters, Model, World};
 use crate::scenario::params::Material;
 
@@ -46,11 +47,15 @@ fn v3s(v: &[P3]) -> Vec<V3> {
 }
 
 /// Where a phase's step loop stands, besides the world.
-#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Cursor {
     /// Kinetic energy at the last stop-rule check (the stagnation window).
     pub ke_prev: f64,
     pub book: EnergyBook,
+    /// The study's stop rule and its window of energies (profile
+    /// `study-code`; `None` otherwise).
+    #[serde(default)]
+    pub study: Option<StudyStop>,
 }
 
 /// What a shot started from, kept so a resumed shot stores the same bed,

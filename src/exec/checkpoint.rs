@@ -342,6 +342,7 @@ mod tests {
                 cursor: crate::engine::snapshot::Cursor {
                     ke_prev: 1.0,
                     book: crate::engine::run::EnergyBook::new(&o),
+                    study: None,
                 },
                 shot: None,
             },

@@ -321,12 +321,6 @@ pub fn validate(p: &Params) -> Vec<Invalid> {
             t.to_string(),
             "must be > 0 s (wall-clock seconds between checkpoints)",
         );
-        check(
-            p.profile != crate::scenario::params::Profile::StudyCode,
-            "output.checkpoint_every",
-            t.to_string(),
-            "is not available under profile = \"study-code\" (its stop rule's window is not checkpointed)",
-        );
     }
     if let Some(t) = p.output.trajectory_until {
         check(

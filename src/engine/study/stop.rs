@@ -13,6 +13,8 @@
 //! The same threshold serves both rules (`energyThreshold`); the profile
 //! takes `ke_threshold` for it.
 
+use serde::{Deserialize, Serialize};
+
 /// What ended the phase.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum StudyEnd {
@@ -23,8 +25,8 @@ pub enum StudyEnd {
 }
 
 /// The rule's state: the last `window` kinetic energies, oldest first in
-/// ring order. Allocated once per phase.
-#[derive(Debug, Clone)]
+/// ring order. Allocated once per phase; part of a checkpoint's cursor.
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct StudyStop {
     min_time: f64,
     max_time: f64,
