@@ -222,6 +222,33 @@ fn layering_defaults_file_set_env() {
 }
 
 #[test]
+fn set_repetitions_changes_the_plan_and_refuses_a_bad_count() {
+    let text = tiny(
+        "r",
+        "repetitions = 2\n[sweep]\n\"bead.gamma\" = [100.0, 200.0]",
+    );
+    let with = |sets: &[&str]| {
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        load_str(&text, Path::new("r.toml"), &sets)
+    };
+    assert_eq!(with(&[]).unwrap().repetitions, 2);
+    let five = with(&["repetitions=5"]).unwrap();
+    assert_eq!(five.repetitions, 5);
+    assert_eq!(
+        expand(&five).unwrap().runs.len(),
+        10,
+        "2 points x 5 repetitions"
+    );
+    for bad in ["repetitions=0", "repetitions=2.5", "repetitions=many"] {
+        let e = with(&[bad]).unwrap_err().to_string();
+        assert!(
+            e.contains(&format!("--set {bad}")) && e.contains("integer"),
+            "{bad}: {e}"
+        );
+    }
+}
+
+#[test]
 fn errors_point_at_the_place() {
     let e = err("name = 'x'\n[bead]\ngamma = [1,\n");
     assert!(e.starts_with("s.toml:3:"), "{e}");

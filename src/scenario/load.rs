@@ -185,7 +185,7 @@ pub fn load_str(text: &str, path: &Path, sets: &[String]) -> Result<Scenario, Sc
     // Types and unknown keys, with the file's own spans.
     let file_params = Params::deserialize(toml::de::Deserializer::from(root.clone()))
         .map_err(|e| syntax(&p, text, e.span(), e.message()))?;
-    let repetitions = match reps_raw.as_ref().map(|v| v.get_ref()) {
+    let mut repetitions = match reps_raw.as_ref().map(|v| v.get_ref()) {
         None => 1,
         Some(DeValue::Integer(i)) => {
             let n: i64 = i.as_str().replace('_', "").parse().unwrap_or(0);
@@ -233,6 +233,22 @@ pub fn load_str(text: &str, path: &Path, sets: &[String]) -> Result<Scenario, Sc
     let mut overrides = BTreeMap::new();
     for s in sets {
         let (k, v) = split_set(s)?;
+        if k == "repetitions" {
+            // A planner key, not a parameter: `--set repetitions=5` for the
+            // larger version of a sweep.
+            repetitions = match v {
+                toml::Value::Integer(n) if (1..=u32::MAX as i64).contains(&n) => n as u32,
+                _ => {
+                    return Err(ScenarioError::Layer {
+                        origin: format!("--set {s}"),
+                        msg: "repetitions must be an integer ≥ 1".into(),
+                    });
+                }
+            };
+            let raw = s.split_once('=').map_or("", |x| x.1).trim().to_string();
+            overrides.insert(k, ("--set".to_string(), raw));
+            continue;
+        }
         fig = fig.merge(Serialized::default(&k, v));
         let raw = s.split_once('=').map_or("", |x| x.1).trim().to_string();
         overrides.insert(k.clone(), ("--set".to_string(), raw));
