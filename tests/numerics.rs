@@ -230,6 +230,41 @@ fn cb(args: &[&str], dir: &Path) -> std::process::Output {
         .expect("runs the binary")
 }
 
+/// [`cb`] with a wall-clock guard: when the physics breaks, an extreme case
+/// can run for many minutes; fail naming it instead of hanging the suite.
+/// (A guard against a hang, far above the seconds these runs take, not a
+/// speed check.)
+fn cb_within(args: &[&str], dir: &Path, limit: std::time::Duration) -> std::process::Output {
+    let (o, e) = (dir.join(".stdout"), dir.join(".stderr"));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_cannonball"))
+        .args(args)
+        .current_dir(dir)
+        .stdout(std::fs::File::create(&o).unwrap())
+        .stderr(std::fs::File::create(&e).unwrap())
+        .spawn()
+        .expect("runs the binary");
+    let start = std::time::Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if start.elapsed() > limit {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!(
+                "`cannonball {}` still running after {limit:?}",
+                args.join(" ")
+            );
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    };
+    std::process::Output {
+        status,
+        stdout: std::fs::read(&o).unwrap(),
+        stderr: std::fs::read(&e).unwrap(),
+    }
+}
+
 /// A small scene with a ball: 300 beads in a 0.2 m box, short phases.
 const SMALL: &str = r#"
 name = "x"
@@ -273,7 +308,7 @@ fn extreme_cases_end_as_run_refused_or_flagged() {
             let mut a = vec!["run", "s.toml", "--out", name];
             a.extend_from_slice(sets);
             a.extend_from_slice(extra);
-            cb(&a, &d)
+            cb_within(&a, &d, std::time::Duration::from_secs(600))
         };
         let first = out(&[]);
         let code = first.status.code();
