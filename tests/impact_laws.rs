@@ -127,6 +127,7 @@ fn a_tiny_uehara_sweep_fits_both_laws_and_its_page_renders() {
         "Penetration depth scaling (Uehara",
         "exponent of",
         "effective μ",
+        "<th>drag k [N/m]</th><th>drag d₁ [m]</th>",
         "fig/uehara.svg",
     ] {
         assert!(html.contains(needle), "no {needle:?} on the page");

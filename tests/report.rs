@@ -515,6 +515,8 @@ fn every_figure_exists_and_is_well_formed_svg() {
     assert!(files.iter().any(|f| f.contains("sum_tstab")));
     // Captions name the statistics and the study's figures.
     assert!(html.contains("ddof = 1"));
+    // No drag fit stored (these metas have none): no drag columns.
+    assert!(!html.contains("drag k [N/m]"));
     assert!(html.contains("Figs 4–6"));
     assert!(
         html.contains("bead.gamma = 125"),

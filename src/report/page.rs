@@ -166,10 +166,20 @@ pub fn render(d: &SweepData, a: &Aggregates, figs: &[Figure], numerics: &str) ->
         );
     }
 
-    // Key results: the short table, then the key figures.
+    // Key results: the short table, then the key figures. Sweeps with a
+    // drag-law fit (a ball) also show its k and d₁ per point.
+    let has_drag = a
+        .point_metrics
+        .iter()
+        .any(|((_, k), v)| k == "drag_k" && v.0.is_some());
     let _ = writeln!(
         h,
-        "<h2 id=\"results\">Results</h2>\n<p>Per point: mean ± 1 sample std (ddof = 1) over the done repetitions (n). <em>Bed settled</em>: the time after which the total kinetic energy stays below {SETTLE_FRACTION:.0e} of its peak in the shot (n counts the runs that got there before they stopped). <em>Stop rule</em>: when the shot's stop rule fired, the study's \"time to stabilisation\" (never before <code>stop.min_time</code>).</p>\n<table><tr><th>point</th><th>values</th><th>n</th><th>bed settled [s] (n)</th><th>stop rule [s]</th><th>max depth [m]</th><th>final KE [J]</th><th>energy dissipated [J]</th><th>max overlap ratio [-]</th></tr>"
+        "<h2 id=\"results\">Results</h2>\n<p>Per point: mean ± 1 sample std (ddof = 1) over the done repetitions (n). <em>Bed settled</em>: the time after which the total kinetic energy stays below {SETTLE_FRACTION:.0e} of its peak in the shot (n counts the runs that got there before they stopped). <em>Stop rule</em>: when the shot's stop rule fired, the study's \"time to stabilisation\" (never before <code>stop.min_time</code>).</p>\n<table><tr><th>point</th><th>values</th><th>n</th><th>bed settled [s] (n)</th><th>stop rule [s]</th><th>max depth [m]</th><th>final KE [J]</th><th>energy dissipated [J]</th><th>max overlap ratio [-]</th>{}</tr>",
+        if has_drag {
+            "<th>drag k [N/m]</th><th>drag d₁ [m]</th>"
+        } else {
+            ""
+        }
     );
     for p in &d.points {
         let get = |m: &str| a.point_metrics.get(&(p.point, m.to_string()));
@@ -195,7 +205,7 @@ pub fn render(d: &SweepData, a: &Aggregates, figs: &[Figure], numerics: &str) ->
         let n_bed = get("bed_settle_time").map_or(0, |x| x.2);
         let _ = writeln!(
             h,
-            "<tr><td>{}</td><td>{}</td><td>{n}</td><td>{} ({n_bed})</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            "<tr><td>{}</td><td>{}</td><td>{n}</td><td>{} ({n_bed})</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>{}</tr>",
             p.point,
             esc(&p.label()),
             cell("bed_settle_time"),
@@ -203,7 +213,12 @@ pub fn render(d: &SweepData, a: &Aggregates, figs: &[Figure], numerics: &str) ->
             cell("max_depth"),
             sci("final_kinetic_energy"),
             sci("energy_dissipated"),
-            sci("max_overlap_ratio")
+            sci("max_overlap_ratio"),
+            if has_drag {
+                format!("<td>{}</td><td>{}</td>", sci("drag_k"), sci("drag_d1"))
+            } else {
+                String::new()
+            }
         );
     }
     let _ = writeln!(h, "</table>");
