@@ -351,12 +351,6 @@ pub fn build_compare(a: &Path, b: &Path, out: &Path) -> Result<PathBuf, ReportEr
     };
 
     let mut sink = FigureSink::new(out, "neither sweep has this data")?;
-    let mut emit =
-        |name: &str,
-         section: &str,
-         caption: String,
-         svg: Result<Option<String>, DE>,
-         title: &str| { sink.emit(name, section, caption, svg, title).map(|_| ()) };
     let styles = (format!("solid: {la}"), format!("dashed: {lb}"));
 
     // Overlays: every swept value, both sides.
@@ -393,7 +387,7 @@ pub fn build_compare(a: &Path, b: &Path, out: &Path) -> Result<PathBuf, ReportEr
         } else {
             overlay_chart(&title, ylab, &curves, (&styles.0, &styles.1), t_max).map(Some)
         };
-        emit(
+        sink.emit(
             &format!("{short}_overlay"),
             "Both sweeps on shared axes",
             format!(
@@ -429,7 +423,7 @@ pub fn build_compare(a: &Path, b: &Path, out: &Path) -> Result<PathBuf, ReportEr
             } else {
                 lin_log_chart(&title, ylab, &curves, true, t_max).map(Some)
             };
-            emit(
+            sink.emit(
                 &format!("{short}_p{i}"),
                 "Per swept value",
                 format!(
@@ -506,7 +500,7 @@ pub fn build_compare(a: &Path, b: &Path, out: &Path) -> Result<PathBuf, ReportEr
         } else {
             errorbar_chart(&title, &x_desc(&group), ylab, &series, xl.as_deref()).map(Some)
         };
-        emit(
+        sink.emit(
             &format!("sum_{short}"),
             "Summaries against the swept value",
             format!(

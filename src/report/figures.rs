@@ -724,12 +724,6 @@ fn legend_of(p: &Point, panel: &str) -> String {
 /// Render every figure into `<dir>/fig/` and return them in page order.
 pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportError> {
     let mut sink = FigureSink::new(&d.dir, "no stored run has this data")?;
-    let mut emit =
-        |name: &str,
-         section: &str,
-         caption: String,
-         svg: Result<Option<String>, DE>,
-         title: &str| { sink.emit(name, section, caption, svg, title).map(|_| ()) };
     let t_max = a.t_max.max(1e-9);
     let reps = |p: usize| -> usize {
         a.bands
@@ -779,7 +773,7 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
                 .map(Some)
             })
             .unwrap_or(Ok(None));
-        emit(
+        sink.emit(
             &format!("ke_p{}", p.point),
             "Per swept value",
             format!(
@@ -803,7 +797,7 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
                 .map(Some)
             })
             .unwrap_or(Ok(None));
-        emit(
+        sink.emit(
             &format!("speed_p{}", p.point),
             "Per swept value",
             format!(
@@ -816,7 +810,7 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
         )?;
         if band("ball_depth").is_some() {
             let title = format!("Ball depth vs time — {label}");
-            emit(
+            sink.emit(
                 &format!("depth_p{}", p.point),
                 "Per swept value",
                 format!(
@@ -874,7 +868,7 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
             )
             .map(Some)
         };
-        emit(
+        sink.emit(
             &format!("ke_overlay_g{g}"),
             "Overlays",
             format!(
@@ -891,7 +885,7 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
         } else {
             lin_log_chart(&title, "ball speed [m/s]", &curves, false, t_max).map(Some)
         };
-        emit(
+        sink.emit(
             &format!("speed_overlay_g{g}"),
             "Overlays",
             format!(
@@ -920,7 +914,7 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
             )
             .map(Some)
         };
-        emit(
+        sink.emit(
             &format!("depth_overlay_g{g}"),
             "Overlays",
             format!(
@@ -964,7 +958,7 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
         } else {
             errorbar_chart(&title, &x_desc(&x_keys), "time [s]", &both, xl.as_deref()).map(Some)
         };
-        emit(
+        sink.emit(
             &format!("sum_tstab_g{g}"),
             "Summaries against the swept parameter",
             format!(
@@ -1036,7 +1030,7 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
                 )
                 .map(Some)
             };
-            emit(
+            sink.emit(
                 &format!("{short}_g{g}"),
                 "Summaries against the swept parameter",
                 format!(
@@ -1072,7 +1066,7 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
     } else {
         per_run_chart(title, "max overlap ratio [-]", &pts, &legend).map(Some)
     };
-    emit(
+    sink.emit(
         "overlap_runs",
         "Contacts",
         "Maximum overlap ratio (overlap over bead size, as stored in series.parquet) of each run over both phases, runs in table order, coloured by point. Small values (well below 0.1) mean the contacts stayed physical. Not in the study (extension).".to_string(),
@@ -1101,7 +1095,7 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
             ),
             None => Ok(None),
         };
-        emit(
+        sink.emit(
             &format!("side_p{}", p.point),
             "Side views",
             format!(

@@ -699,22 +699,21 @@ fn stability_svg(d: &SweepData) -> Result<Option<String>, DE> {
 pub fn render(d: &SweepData) -> Result<(Vec<Figure>, String), ReportError> {
     let mut sink = FigureSink::new(&d.dir, "no stored run has this data")?;
     let mut html = String::new();
-    let mut emit = |name: &str, section: &str, caption: String, svg: Result<Option<String>, DE>| {
-        sink.emit(name, section, caption, svg, section).map(|_| ())
-    };
-    emit(
+    sink.emit(
         "residual_wall",
         "Error against run time",
         "Every run's largest energy residual (kinetic + potential + elastic + dissipated − start, over the energy that moved) against its engine wall time (shortest of output.timing_repeats). The residual holds the integration error and the error of the dissipation's quadrature; with the paper's sign friction the latter dominates. Extension.".into(),
         residual_svg(d),
+        "Error against run time",
     )?;
     let stability = stability_svg(d);
     if matches!(&stability, Ok(Some(_))) && has_fraction_axis(d) {
-        emit(
+        sink.emit(
             "stability_map",
             "Stability",
             "Each run at its dt over the limit `cannonball check` predicted for its scene (the smallest over its contacts, dense-packing factor √2): what happened to it, its largest overlap, and its energy residual. A correct prediction puts every stopped run right of 1 and every run that ran left of it. Extension.".into(),
             stability,
+            "Stability",
         )?;
     }
     let mut metrics = collision_metrics(d);
@@ -760,7 +759,7 @@ pub fn render(d: &SweepData) -> Result<(Vec<Figure>, String), ReportError> {
     let _ = writeln!(html, "</table>");
     for (i, m) in metrics.iter().enumerate() {
         let name = format!("wp_{i}");
-        emit(
+        sink.emit(
             &name,
             "Work and precision",
             format!(
@@ -768,6 +767,7 @@ pub fn render(d: &SweepData) -> Result<(Vec<Figure>, String), ReportError> {
                 m.name
             ),
             wp_svg(m).map(Some),
+            "Work and precision",
         )?;
         let _ = writeln!(
             html,
