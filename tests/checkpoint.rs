@@ -165,13 +165,11 @@ fn study_code_runs_resume_with_their_stop_window() {
     // phase ends at the first check after min_time, its detail quoting the
     // window's mean: a resumed run that lost the window would refill it
     // with later energies and quote another mean.
-    let mut p = Params::defaults_for(Profile::StudyCode);
-    p.bed.count = 120;
-    p.container.side = 0.12;
-    p.ball.diameter = 0.04;
-    p.ball.mass = 0.3;
-    p.ball.speed = 3.0;
-    p.ball.gap = 0.005;
+    // The scene above with the study's defaults (Beeman and paper friction
+    // are the defaults; the profile brings its dt).
+    let mut p = scene(Scheme::Beeman, Tangential::Paper);
+    p.profile = Profile::StudyCode;
+    p.integrator.dt = Params::defaults_for(Profile::StudyCode).integrator.dt;
     p.output.sample_every = 5e-4;
     p.settle.window_steps = 100;
     p.settle.min_time = 0.04;
