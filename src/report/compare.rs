@@ -13,8 +13,8 @@ use serde_json::Value;
 
 use super::data::{self, Aggregates, Band, Point, SETTLE_FRACTION, SweepData, value_text};
 use super::figures::{
-    ChartOpts, DE, ErrorSeries, FONT, Figure, FigureSink, GEO, GEO_BAND, H, Stat, W, band_at,
-    color, errorbar_chart, lin_log_chart, log_label, x_desc, x_group, x_positions,
+    Area, ChartOpts, DE, ErrorSeries, FONT, Figure, FigureSink, GEO, GEO_BAND, H, Stat, W, band_at,
+    color, errorbar_chart, lin_log_chart, log_decades, time_chart, x_desc, x_group, x_positions,
 };
 use super::page::flatten;
 use super::{ReportError, esc};
@@ -165,7 +165,7 @@ type Curve<'a> = (Option<String>, RGBColor, bool, &'a Band);
 /// A solid, B dashed, coloured by swept value; the two line styles get
 /// their own legend entries.
 fn overlay_panel(
-    root: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>,
+    root: &Area<'_>,
     curves: &[Curve<'_>],
     styles: (&str, &str),
     o: ChartOpts,
@@ -184,31 +184,13 @@ fn overlay_panel(
         }
     }
     let (ylo, yhi) = if o.log_y {
-        let h = hi.max(1e-30).log10();
-        let l = pos_min.max(1e-30).log10().max(h - 12.0);
-        (l.floor(), h.ceil().max(l.floor() + 1.0))
+        log_decades(hi, pos_min)
     } else if lo.is_finite() && hi > lo {
         (lo.min(0.0), hi + 0.05 * (hi - lo))
     } else {
         (0.0, 1.0)
     };
-    let mut ch = ChartBuilder::on(root)
-        .caption(o.title, (FONT, o.title_size))
-        .margin(12)
-        .x_label_area_size(42)
-        .y_label_area_size(72)
-        .build_cartesian_2d(0.0..o.t_max.max(1e-9), ylo..yhi)?;
-    let fmt = |v: &f64| log_label(*v);
-    let mut mesh = ch.configure_mesh();
-    mesh.x_desc("time [s]")
-        .y_desc(o.y_desc)
-        .light_line_style(WHITE.mix(0.0));
-    if o.log_y {
-        let decades = (yhi - ylo).round() as usize;
-        let per = if decades <= 3 { 4 } else { 1 };
-        mesh.y_label_formatter(&fmt).y_labels(decades * per + 1);
-    }
-    mesh.draw()?;
+    let mut ch = time_chart(root, &o, ylo, yhi)?;
     for (label, c, dashed, b) in curves {
         let c = *c;
         let pts: Vec<(f64, f64)> = (0..b.t.len())

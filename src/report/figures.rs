@@ -161,7 +161,51 @@ pub(super) fn band_at(b: &Band, i: usize, stat: Stat, bands: bool) -> Option<(f6
     }
 }
 
-type Area<'a> = DrawingArea<SVGBackend<'a>, plotters::coord::Shift>;
+pub(super) type Area<'a> = DrawingArea<SVGBackend<'a>, plotters::coord::Shift>;
+/// A chart of values against time.
+pub(super) type TimeChart<'a, 'b> = ChartContext<
+    'a,
+    SVGBackend<'b>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// The log10 y range of curves whose largest value is `hi` and smallest
+/// positive one `pos_min`: whole decades, at most 12 below the top (values
+/// near zero must not stretch the axis).
+pub(super) fn log_decades(hi: f64, pos_min: f64) -> (f64, f64) {
+    let hi = hi.max(1e-30).log10();
+    let lo = pos_min.max(1e-30).log10().max(hi - 12.0);
+    (lo.floor(), hi.ceil().max(lo.floor() + 1.0))
+}
+
+/// The axes of a chart against time in `root` (y from `ylo` to `yhi`,
+/// log10 values when `o.log_y`, labelled 10^k with ticks between decades
+/// when it spans few), its mesh drawn.
+pub(super) fn time_chart<'a, 'b>(
+    root: &'a Area<'b>,
+    o: &ChartOpts,
+    ylo: f64,
+    yhi: f64,
+) -> Result<TimeChart<'a, 'b>, DE> {
+    let mut ch = ChartBuilder::on(root)
+        .caption(o.title, (FONT, o.title_size))
+        .margin(12)
+        .x_label_area_size(42)
+        .y_label_area_size(72)
+        .build_cartesian_2d(0.0..o.t_max.max(1e-9), ylo..yhi)?;
+    let fmt = |v: &f64| log_label(*v);
+    let mut mesh = ch.configure_mesh();
+    mesh.x_desc("time [s]")
+        .y_desc(o.y_desc)
+        .light_line_style(WHITE.mix(0.0));
+    if o.log_y {
+        let decades = (yhi - ylo).round() as usize;
+        let per = if decades <= 3 { 4 } else { 1 };
+        mesh.y_label_formatter(&fmt).y_labels(decades * per + 1);
+    }
+    mesh.draw()?;
+    Ok(ch)
+}
 
 /// Line chart of centre curves with optional bands into `root`. `log_y`
 /// plots log10 of the values (non-positive values clamped) with labels in
@@ -191,32 +235,12 @@ fn band_panel(
         }
     }
     let (ylo, yhi) = if log_y {
-        let hi = yhi.max(1e-30).log10();
-        // Do not let values near zero stretch the log axis over 12 decades.
-        let lo = pos_min.max(1e-30).log10().max(hi - 12.0);
-        (lo.floor(), hi.ceil().max(lo.floor() + 1.0))
+        log_decades(yhi, pos_min)
     } else {
         pad_range(ylo, yhi, 0.05)
     };
     let clamp = |v: f64| tf(v).clamp(ylo, yhi);
-    let mut ch = ChartBuilder::on(root)
-        .caption(o.title, (FONT, o.title_size))
-        .margin(12)
-        .x_label_area_size(42)
-        .y_label_area_size(72)
-        .build_cartesian_2d(0.0..o.t_max.max(1e-9), ylo..yhi)?;
-    let fmt = |v: &f64| log_label(*v);
-    let mut mesh = ch.configure_mesh();
-    mesh.x_desc("time [s]")
-        .y_desc(o.y_desc)
-        .light_line_style(WHITE.mix(0.0));
-    if log_y {
-        // Decades, and when the axis spans few of them, ticks between.
-        let decades = (yhi - ylo).round() as usize;
-        let per = if decades <= 3 { 4 } else { 1 };
-        mesh.y_label_formatter(&fmt).y_labels(decades * per + 1);
-    }
-    mesh.draw()?;
+    let mut ch = time_chart(root, &o, ylo, yhi)?;
     for (label, c, b) in curves {
         let c = *c;
         let pts: Vec<(f64, (f64, f64, f64))> = (0..b.t.len())
