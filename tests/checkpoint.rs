@@ -6,7 +6,7 @@
 //! checkpoint and started again.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 use cannonball::engine::run::Collect;
@@ -16,15 +16,11 @@ use cannonball::scenario::Params;
 use cannonball::scenario::params::{Profile, Scheme, Tangential};
 use cannonball::store;
 
+mod common;
+use common::bin;
+
 fn tmp(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!(
-        "cannonball-ckpt-{tag}-{}-{}",
-        std::process::id(),
-        store::now_unix()
-    ));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::tmp_dir("ckpt", tag)
 }
 
 /// A small bed with a ball, short phases: enough contacts and list
@@ -266,10 +262,6 @@ fn a_snapshot_restored_into_another_model_is_refused() {
     let q = scene(Scheme::Gear, Tangential::Paper);
     let e = engine::resume(&q, snap, &mut Collect::default()).unwrap_err();
     assert!(e.to_string().contains("does not fit"), "{e}");
-}
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_cannonball"))
 }
 
 /// The partial folders of `out` (a run folder not there yet).

@@ -3,29 +3,15 @@
 //! the page in headless Chromium.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 mod common;
-use common::{file_url, require_chromium, screenshot};
+use common::{bin, file_url, require_chromium, screenshot};
 
 use cannonball::report::compare::{self, KE_AT};
 use cannonball::store::read_parquet;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_cannonball"))
-}
-
 fn tmp(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!(
-        "cannonball-compare-{tag}-{}-{}",
-        std::process::id(),
-        std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .unwrap()
-            .as_nanos()
-    ));
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::tmp_dir("compare", tag)
 }
 
 /// A tiny scene, two values of bead.gamma, two repetitions.

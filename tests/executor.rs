@@ -2,22 +2,17 @@
 //! local executor, summarise, and the store's partial folders.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use cannonball::exec::{self, Executor, Job, PrepareOpts, SweepOpts};
 use cannonball::plan::expand;
 use cannonball::scenario::load_str;
 use cannonball::store;
 
+mod common;
+use common::bin;
+
 fn tmp(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!(
-        "cannonball-exec-{tag}-{}-{}",
-        std::process::id(),
-        store::now_unix()
-    ));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::tmp_dir("exec", tag)
 }
 
 /// A tiny scene: 60 beads in a 0.12 m box, short phases.
@@ -47,10 +42,6 @@ max_time = 0.04
 
 fn plan_of(text: &str) -> cannonball::plan::Plan {
     expand(&load_str(text, Path::new("s.toml"), &[]).unwrap()).unwrap()
-}
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_cannonball"))
 }
 
 fn log_of(dir: &Path) -> String {

@@ -5,11 +5,14 @@
 //! the unit tests of `src/analysis/` (drag law within 2%, exponents inside
 //! their intervals).
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::path::PathBuf;
 
 mod common;
-use common::{file_url, screenshot};
+use common::{cb, file_url, screenshot};
+
+fn tmp(tag: &str) -> PathBuf {
+    common::tmp_dir("impact", tag)
+}
 
 /// `scenarios/uehara.toml` cut down: 1600 beads in a 7 cm box, two
 /// diameters and two densities zipped into three balls, two heights, one
@@ -68,21 +71,6 @@ sample_every = 2e-4
 "ball.diameter" = [0.02, 0.02, 0.025]
 "ball.mass" = [0.008378, 0.016755, 0.016362]
 "#;
-
-fn tmp(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("cannonball-impact-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn cb(args: &[&str], dir: &Path) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_cannonball"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("runs the binary")
-}
 
 #[test]
 fn a_tiny_uehara_sweep_fits_both_laws_and_its_page_renders() {

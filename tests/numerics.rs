@@ -16,6 +16,10 @@ use cannonball::scenario::Params;
 use cannonball::scenario::params::{BodySpec, Material, Scheme, Tangential};
 use common::*;
 
+fn tmp(tag: &str) -> PathBuf {
+    common::tmp_dir("numerics", tag)
+}
+
 /// The collision probe of `scenarios/convergence.toml` at one dt and seed:
 /// relative errors of (restitution, contact time, largest overlap).
 fn probe(scheme: Scheme, dt: f64, seed: u64) -> (f64, f64, f64) {
@@ -213,21 +217,6 @@ fn measured_column_limits() {
             "{s:?}: the column goes unstable between {lo:.3} and {hi:.3} of the predicted limit"
         );
     }
-}
-
-fn tmp(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("cannonball-numerics-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn cb(args: &[&str], dir: &Path) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_cannonball"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("runs the binary")
 }
 
 /// [`cb`] with a wall-clock guard: when the physics breaks, an extreme case

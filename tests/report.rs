@@ -14,22 +14,13 @@ use cannonball::store::schema::{PlanRow, PlanTable, SweepAxis, SweepRecord};
 use cannonball::store::{GitState, Meta, Status, write_parquet, xyz::to_xyz};
 use polars::prelude::*;
 
+fn tmp_dir(tag: &str) -> PathBuf {
+    common::tmp_dir("report", tag)
+}
+
 const SIDE: f64 = 0.2;
 /// Shot duration of the full-length repetitions [s].
 const T_END: f64 = 0.1;
-
-fn tmp_dir(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!(
-        "cannonball-report-{tag}-{}-{}",
-        std::process::id(),
-        std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .unwrap()
-            .as_nanos()
-    ));
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 /// Remove a test's temporary folder (the parent of the sweep folder `dir`)
 /// once it passed; a failing test leaves it for a look.

@@ -17,6 +17,13 @@ use cannonball::exec::slurm::SlurmRecord;
 use cannonball::exec::{self, Job};
 use cannonball::store;
 
+mod common;
+use common::bin;
+
+fn tmp(tag: &str) -> PathBuf {
+    common::tmp_dir("slurm", tag)
+}
+
 /// Whether to run: true with `CANNONBALL_TEST_SLURM=1` and a usable Slurm
 /// (panics when it is not usable); false, saying so, without the variable.
 fn slurm(test: &str) -> bool {
@@ -41,21 +48,6 @@ fn slurm(test: &str) -> bool {
         String::from_utf8_lossy(&o.stderr)
     );
     true
-}
-
-fn tmp(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!(
-        "cannonball-slurm-{tag}-{}-{}",
-        std::process::id(),
-        store::now_unix()
-    ));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_cannonball"))
 }
 
 /// `scenarios/quick.toml` with 3 repetitions × 2 ball angles, named `name`.

@@ -2,22 +2,17 @@
 //! Scenarios, plans, the sweep executor, the bed cache, resume and rerun.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use cannonball::exec::{self, SweepOpts};
 use cannonball::plan::{self, expand, repetition_seed};
 use cannonball::scenario::{ScenarioError, load_str};
 use cannonball::store;
 
+mod common;
+use common::bin;
+
 fn tmp(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!(
-        "cannonball-sweep-{tag}-{}-{}",
-        std::process::id(),
-        store::now_unix()
-    ));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::tmp_dir("sweep", tag)
 }
 
 /// A tiny scene: 60 beads in a 0.12 m box, short phases.
@@ -166,10 +161,6 @@ fn run_ids_are_stable_under_formatting_and_change_with_physics() {
     let d = a.replace("seed = 3", "seed = 4");
     assert_ne!(id(a), id(&d));
     assert_eq!(id(a).len(), 12);
-}
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_cannonball"))
 }
 
 fn dry_ids(file: &Path, args: &[&str], env: &[(&str, &str)]) -> Vec<String> {

@@ -137,3 +137,34 @@ pub fn screenshot(
 pub fn file_url(p: &std::path::Path) -> String {
     format!("file://{}", p.canonicalize().unwrap().display())
 }
+
+/// A fresh, empty folder in the system's temp dir for one test,
+/// `cannonball-<suite>-<tag>-<pid>-<ns>`: the process id and the clock keep
+/// runs of the suite (and two calls with one tag) apart.
+pub fn tmp_dir(suite: &str, tag: &str) -> std::path::PathBuf {
+    let ns = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_nanos();
+    let d = std::env::temp_dir().join(format!(
+        "cannonball-{suite}-{tag}-{}-{ns}",
+        std::process::id()
+    ));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// The `cannonball` binary of this build.
+pub fn bin() -> std::process::Command {
+    std::process::Command::new(env!("CARGO_BIN_EXE_cannonball"))
+}
+
+/// `cannonball <args>` run in `dir`: its output.
+pub fn cb(args: &[&str], dir: &std::path::Path) -> std::process::Output {
+    bin()
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("runs the binary")
+}
