@@ -213,6 +213,39 @@ fn layering_defaults_file_set_env() {
 }
 
 #[test]
+fn every_shipped_scenario_loads_expands_and_passes_check() {
+    // The files the README tells users to run: each loads, expands into
+    // its plan, and `cannonball check` passes it (exit 0), except the
+    // stiff suite, which holds steps beyond the limit on purpose (exit 2).
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    let mut files = Vec::new();
+    for dir in [root.clone(), root.join("study")] {
+        for e in std::fs::read_dir(&dir).unwrap() {
+            let p = e.unwrap().path();
+            if p.extension().is_some_and(|x| x == "toml") {
+                files.push(p);
+            }
+        }
+    }
+    files.sort();
+    assert!(files.len() >= 14, "{files:?}");
+    for f in &files {
+        let name = f.display().to_string();
+        let s = cannonball::scenario::load(f, &[]).unwrap_or_else(|e| panic!("{e}"));
+        let plan = expand(&s).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert!(!plan.runs.is_empty(), "{name}");
+        let out = bin().args(["check", &name]).output().unwrap();
+        let want = if name.ends_with("stiff.toml") { 2 } else { 0 };
+        assert_eq!(
+            out.status.code(),
+            Some(want),
+            "{name}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+}
+
+#[test]
 fn set_repetitions_changes_the_plan_and_refuses_a_bad_count() {
     let text = tiny(
         "r",
