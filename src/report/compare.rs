@@ -13,8 +13,9 @@ use serde_json::Value;
 
 use super::data::{self, Aggregates, Band, Point, SETTLE_FRACTION, SweepData, value_text};
 use super::figures::{
-    Area, ChartOpts, DE, ErrorSeries, FONT, Figure, FigureSink, GEO, GEO_BAND, H, Stat, W, band_at,
-    color, errorbar_chart, lin_log_chart, log_decades, time_chart, x_desc, x_group, x_positions,
+    Area, ChartOpts, DE, ErrorSeries, FONT, Figure, FigureSink, GEO, GEO_BAND, H, Stat, band_at,
+    color, errorbar_chart, lin_log_chart, lin_log_panels, log_decades, time_chart, x_desc, x_group,
+    x_positions,
 };
 use super::page::flatten;
 use super::{ReportError, esc};
@@ -237,36 +238,22 @@ fn overlay_chart(
     styles: (&str, &str),
     t_max: f64,
 ) -> Result<String, DE> {
-    let mut s = String::new();
-    {
-        let root = SVGBackend::with_string(&mut s, (2 * W, H + 140)).into_drawing_area();
-        root.fill(&WHITE)?;
-        let root = root.titled(title, (FONT, 18))?;
-        let halves = root.split_evenly((1, 2));
-        let base = ChartOpts {
-            title: "linear (the study's view): arithmetic mean",
-            y_desc,
-            bands: false,
-            log_y: false,
-            stat: Stat::Mean,
-            t_max,
-            title_size: 14,
-        };
-        overlay_panel(&halves[0], curves, styles, base)?;
-        overlay_panel(
-            &halves[1],
-            curves,
-            styles,
-            ChartOpts {
-                title: "log y (after the impact): geometric mean",
-                log_y: true,
-                stat: Stat::Geometric,
-                ..base
-            },
-        )?;
-        root.present()?;
-    }
-    Ok(s)
+    let base = ChartOpts {
+        title: "linear (the study's view): arithmetic mean",
+        y_desc,
+        bands: false,
+        log_y: false,
+        stat: Stat::Mean,
+        t_max,
+        title_size: 14,
+    };
+    lin_log_panels(
+        title,
+        H + 140,
+        base,
+        "log y (after the impact): geometric mean",
+        |area, o| overlay_panel(area, curves, styles, o),
+    )
 }
 
 /// The default output folder: `compare-<A>-<B>` next to A.

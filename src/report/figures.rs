@@ -293,27 +293,45 @@ pub(super) fn lin_log_chart(
     bands: bool,
     t_max: f64,
 ) -> Result<String, DE> {
+    let base = ChartOpts {
+        title: "linear (the study's view): mean ± 1 std",
+        y_desc,
+        bands,
+        log_y: false,
+        stat: Stat::Mean,
+        t_max,
+        title_size: 14,
+    };
+    lin_log_panels(
+        title,
+        H,
+        base,
+        "log y (after the impact): geometric mean ×/÷ geometric std",
+        |area, o| band_panel(area, curves, o),
+    )
+}
+
+/// Two panels under one title, `2W × height`: `panel` draws `base`
+/// (linear, arithmetic mean) on the left and the same with log y and the
+/// geometric mean, titled `log_title`, on the right.
+pub(super) fn lin_log_panels(
+    title: &str,
+    height: u32,
+    base: ChartOpts,
+    log_title: &str,
+    panel: impl Fn(&Area<'_>, ChartOpts) -> Result<(), DE>,
+) -> Result<String, DE> {
     let mut s = String::new();
     {
-        let root = SVGBackend::with_string(&mut s, (2 * W, H)).into_drawing_area();
+        let root = SVGBackend::with_string(&mut s, (2 * W, height)).into_drawing_area();
         root.fill(&WHITE)?;
         let root = root.titled(title, (FONT, 18))?;
         let halves = root.split_evenly((1, 2));
-        let base = ChartOpts {
-            title: "linear (the study's view): mean ± 1 std",
-            y_desc,
-            bands,
-            log_y: false,
-            stat: Stat::Mean,
-            t_max,
-            title_size: 14,
-        };
-        band_panel(&halves[0], curves, base)?;
-        band_panel(
+        panel(&halves[0], base)?;
+        panel(
             &halves[1],
-            curves,
             ChartOpts {
-                title: "log y (after the impact): geometric mean ×/÷ geometric std",
+                title: log_title,
                 log_y: true,
                 stat: Stat::Geometric,
                 ..base
