@@ -218,13 +218,13 @@ pub fn bed_key(p: &Params) -> Option<String> {
         "stop.max_overlap_ratio".into(),
         serde_json::to_value(p.stop.max_overlap_ratio).ok()?,
     );
-    if let Some(g) = p.stop.max_energy_gain {
-        k.insert("stop.max_energy_gain".into(), serde_json::to_value(g).ok()?);
+    for (key, v) in [
+        ("stop.max_energy_gain", p.stop.max_energy_gain),
+        ("stop.max_dissipation", p.stop.max_dissipation),
+        ("stop.max_energy_residual", p.stop.max_energy_residual),
+    ] {
+        k.insert(key.into(), serde_json::to_value(v).ok()?);
     }
-    k.insert(
-        "stop.max_energy_residual".into(),
-        serde_json::to_value(p.stop.max_energy_residual).ok()?,
-    );
     k.insert(
         "output.sample_every".into(),
         serde_json::to_value(p.output.sample_every).ok()?,

@@ -13,7 +13,7 @@ use cannonball::engine::run::Collect;
 use cannonball::engine::{self, Phase, Sample, Sink, Snapshot};
 use cannonball::exec::checkpoint::{self, CheckpointFile};
 use cannonball::scenario::Params;
-use cannonball::scenario::params::{Profile, Scheme, Tangential};
+use cannonball::scenario::params::{Limit, Profile, Scheme, Tangential};
 use cannonball::store;
 
 mod common;
@@ -175,6 +175,12 @@ fn study_code_runs_resume_with_their_stop_window() {
     p.stop.min_time = 0.03;
     p.stop.max_time = 0.05;
     p.stop.ke_threshold = 1e3;
+    // A bed settled for 0.04 s only, still moving, shot under the study's
+    // scheme makes 5–7% of its available energy in the shot's first steps
+    // (gain and residual): the default energy guards would stop it, and
+    // this test is about the window, not the guards.
+    p.stop.max_energy_gain = Limit::Off;
+    p.stop.max_energy_residual = Limit::Off;
     let mut plain = Collect::default();
     let (o, _, _) = engine::simulate(&p, None, &mut plain).unwrap();
     for phase in [o.settle.as_ref().unwrap(), o.shot.as_ref().unwrap()] {

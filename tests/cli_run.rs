@@ -299,6 +299,10 @@ dt = 4e-4
 min_time = 0.05
 max_time = 0.3
 window_steps = 1
+# The energy guards off: this is the overlap guard's test.
+max_energy_gain = "off"
+max_energy_residual = "off"
+max_dissipation = "off"
 [output]
 sample_every = 4e-4
 "#,
@@ -337,6 +341,25 @@ sample_every = 4e-4
     let n = ratio.len();
     assert!(ratio[..n - 1].iter().all(|&r| r <= 0.5), "{ratio:?}");
     assert!(ratio[n - 1] > 0.5 && ratio[n - 1] < 5.0, "{ratio:?}");
+    // With the energy guards at their defaults the same run stops earlier,
+    // on the energy it made, before any overlap grew past the limit.
+    let text = std::fs::read_to_string(d.join("u.toml")).unwrap();
+    let on: String = text
+        .lines()
+        .filter(|l| !l.contains("max_energy") && !l.contains("max_dissipation"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    std::fs::write(d.join("u2.toml"), on).unwrap();
+    let out = cb(&["run", "u2.toml", "--out", "u2", "--allow-unstable"], &d);
+    assert_eq!(out.status.code(), Some(1), "{out:?}");
+    let meta2 = meta_of(&d.join("u2"));
+    assert_eq!(meta2["status"], "unstable", "{meta2}");
+    let why = meta2["detail"].as_str().unwrap();
+    assert!(why.contains("energy made by the integration"), "{why}");
+    assert!(meta2["shot"]["cause"].is_string(), "{meta2}");
+    assert!(meta2["shot"]["time"].as_f64().unwrap() <= t_stop, "{meta2}");
+    let r2 = column(&d.join("u2"), "max_overlap_ratio");
+    assert!(r2.iter().all(|&r| r <= 0.5), "{r2:?}");
 
     // A non-finite state: two beads at one place (the line of centres is
     // 0/0). The guard must stop the run before a NaN is stored.

@@ -10,10 +10,10 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use cannonball::engine::preflight;
-use cannonball::engine::run::Collect;
+use cannonball::engine::run::{Collect, EnergyBook, Instability, PhaseOutcome};
 use cannonball::engine::{StopReason, simulate};
 use cannonball::scenario::Params;
-use cannonball::scenario::params::{BodySpec, Material, Scheme, Tangential};
+use cannonball::scenario::params::{BodySpec, Limit, Material, Scheme, Tangential};
 use common::*;
 
 fn tmp(tag: &str) -> PathBuf {
@@ -98,21 +98,17 @@ fn each_scheme_converges_at_its_documented_order_on_the_binary_collision() {
 /// (persistent contacts: a chain), run for `steps` at `fraction` of the
 /// predicted limit. Returns the shot's outcome.
 fn column(scheme: Scheme, fraction: f64, steps: u64) -> (StopReason, String, f64) {
-    column_with(scheme, fraction, steps, None, None)
+    let (o, dt) = column_with(scheme, fraction, steps, |_| {});
+    (o.reason, o.detail, dt)
 }
 
 fn column_with(
     scheme: Scheme,
     fraction: f64,
     steps: u64,
-    gain: Option<f64>,
-    residual: Option<f64>,
-) -> (StopReason, String, f64) {
+    set: impl Fn(&mut Params),
+) -> (PhaseOutcome, f64) {
     let mut p = Params::default();
-    p.stop.max_energy_gain = gain;
-    if let Some(r) = residual {
-        p.stop.max_energy_residual = r;
-    }
     let (d, m) = (0.02, 0.05);
     p.container.walls = false;
     p.ball.enabled = false;
@@ -131,6 +127,7 @@ fn column_with(
             material: Material::Bead,
         })
         .collect();
+    set(&mut p);
     preflight::resolve_dt(&mut p).unwrap();
     let dt = p.integrator.dt;
     p.stop.max_time = steps as f64 * dt;
@@ -145,8 +142,7 @@ fn column_with(
             .all(|s| s.obs.kinetic_energy.is_finite() && s.obs.energy_residual.is_finite()),
         "a stored NaN"
     );
-    let shot = o.shot.unwrap();
-    (shot.reason, shot.detail, dt)
+    (o.shot.unwrap(), dt)
 }
 
 #[test]
@@ -167,26 +163,227 @@ fn the_predicted_limit_holds_for_a_resting_column() {
     }
 }
 
+/// Only the energy guard `on` at its default; the others off.
+fn only(on: &str) -> impl Fn(&mut Params) + '_ {
+    move |p: &mut Params| {
+        let d = Params::default().stop;
+        let pick = |name: &str, l: Limit| if name == on { l } else { Limit::Off };
+        p.stop.max_energy_gain = pick("gain", d.max_energy_gain);
+        p.stop.max_energy_residual = pick("residual", d.max_energy_residual);
+        p.stop.max_dissipation = pick("dissipation", d.max_dissipation);
+    }
+}
+
 #[test]
-fn the_energy_guards_stop_a_blow_up_when_set() {
-    // The column at twice its limit, with the gain guard set: it stops on
-    // energy made from nothing, long before the overlap guard would.
+fn each_energy_guard_stops_a_blow_up_on_its_own() {
+    // The column at twice its limit blows up: with every guard on, the
+    // gain guard stops it first, on energy made from nothing, long before
+    // the overlap guard would.
+    let (o, _) = column_with(Scheme::Verlet, 2.0, 100_000, |_| {});
+    assert_eq!(o.cause, Some(Instability::EnergyGain), "{}", o.detail);
+    assert!(
+        o.detail.contains("mechanical energy rose") && o.detail.contains("max_energy_gain"),
+        "{}",
+        o.detail
+    );
+    let (g, _) = column_with(Scheme::Beeman, 2.0, 100_000, only("gain"));
+    assert_eq!(g.cause, Some(Instability::EnergyGain), "{}", g.detail);
+    // The residual guard alone: the energy made is the integrator's error,
+    // and the residual holds it.
+    let (o, _) = column_with(Scheme::Beeman, 2.0, 100_000, only("residual"));
+    assert_eq!(o.cause, Some(Instability::Residual), "{}", o.detail);
+    assert!(
+        o.detail.contains("energy residual") && o.detail.contains("max_energy_residual"),
+        "{}",
+        o.detail
+    );
+    // Just past the limit the resting column chatters without making much
+    // energy (its contacts open and close every step, which bounds the
+    // growth): the gain and residual guards let it run to its end; the
+    // dashpots' count, at a velocity that flips every step, is what gives
+    // it away.
+    for s in Scheme::ALL {
+        for guard in ["gain", "residual"] {
+            let (o, _) = column_with(s, 1.1, 20_000, only(guard));
+            assert_eq!(
+                o.reason,
+                StopReason::TimeLimit,
+                "{s:?} {guard}: {}",
+                o.detail
+            );
+        }
+        let (o, _) = column_with(s, 1.1, 100_000, only("dissipation"));
+        assert_eq!(o.cause, Some(Instability::Chatter), "{s:?}: {}", o.detail);
+        assert!(o.detail.contains("max_dissipation"), "{}", o.detail);
+        assert!(o.energy.dashpot_j > o.energy.available_j);
+        assert!(o.energy.dissipated_ratio < 0.5, "{:?}", o.energy);
+    }
+    // With every energy guard off, the overlap guard catches the state
+    // once it has blown up, or a body leaves the box.
+    let (o, _) = column_with(Scheme::Beeman, 2.0, 100_000, only("none"));
+    assert!(
+        o.reason == StopReason::Escaped
+            || matches!(o.cause, Some(Instability::Overlap | Instability::NonFinite)),
+        "{:?}: {}",
+        o.cause,
+        o.detail
+    );
+}
+
+/// Three beads of 0.02 kg and 20 mm on the floor, in the middle of the box,
+/// k_n = 3e7 N/m at the beads and the floor, γ = 100 kg/s, each contact
+/// `deeper` [m] past its equilibrium overlap, no friction. `dt` sets the
+/// step: at ω0·dt = `Dt::OmegaDt` (ω0 = √(k_n/m), the floor contact of one
+/// bead) or at a fraction of the limit the preflight predicts.
+enum Dt {
+    OmegaDt(f64),
+    Fraction(f64),
+}
+
+fn three(scheme: Scheme, dt: &Dt, deeper: f64, max_time: f64) -> PhaseOutcome {
+    three_with(scheme, dt, deeper, max_time, |_| {})
+}
+
+fn three_with(
+    scheme: Scheme,
+    dt: &Dt,
+    deeper: f64,
+    max_time: f64,
+    set: impl Fn(&mut Params),
+) -> PhaseOutcome {
     let mut p = Params::default();
-    p.stop.max_energy_gain = Some(0.5);
-    let (r, why, _) = column_with(Scheme::Verlet, 2.0, 100_000, Some(0.5), None);
-    assert_eq!(r, StopReason::Unstable, "{why}");
-    assert!(
-        why.contains("mechanical energy rose") && why.contains("max_energy_gain"),
-        "{why}"
-    );
-    // The residual guard on a frictionless, undamped blow-up.
-    let (r, why, _) = column_with(Scheme::Beeman, 2.0, 100_000, None, Some(0.5));
-    assert_eq!(r, StopReason::Unstable, "{why}");
-    assert!(
-        why.contains("energy residual") && why.contains("max_energy_residual"),
-        "{why}"
-    );
-    drop(p);
+    let (d, m, k) = (0.02, 0.02, 3e7);
+    p.ball.enabled = false;
+    p.settle.enabled = false;
+    p.contact.tangential = Tangential::None;
+    p.bead.kn = k;
+    p.wall.kn = k;
+    p.wall.gamma = p.bead.gamma;
+    p.integrator.scheme = scheme;
+    match dt {
+        Dt::OmegaDt(h) => p.integrator.dt = h / (k / m).sqrt(),
+        Dt::Fraction(f) => p.integrator.dt_limit_fraction = Some(*f),
+    }
+    p.output.sample_every = p.integrator.dt * 10.0;
+    let g = 9.81;
+    // Overlaps carrying 3, 2 and 1 beads' weight.
+    let mut z = 0.0;
+    p.bodies = (0..3)
+        .map(|i| {
+            let below = 3 - i;
+            let xi = below as f64 * m * g / k + deeper;
+            z += if i == 0 { 0.5 * d - xi } else { d - xi };
+            BodySpec {
+                pos: [0.2, 0.2, z],
+                vel: [0.0; 3],
+                diameter: d,
+                mass: m,
+                material: Material::Bead,
+            }
+        })
+        .collect();
+    set(&mut p);
+    preflight::resolve_dt(&mut p).unwrap();
+    p.output.sample_every = p.integrator.dt * 10.0;
+    p.stop.max_time = max_time;
+    let (o, _, _) = simulate(&p, None, &mut Collect::default()).unwrap();
+    o.shot.unwrap()
+}
+
+/// The fraction of the predicted limit just past which each scheme's
+/// three-bead column, at rest or 0.1 mm deep, blows up: with no energy
+/// guard, both runs make more energy than they had or throw a bead out of
+/// the box (the smallest of 1.4, 1.7, 2, 2.5, 3, 4 where both do; the
+/// preflight's limit, for the densest pair with the dense factor √2, is
+/// conservative for a three-bead chain, and past the linear limit its
+/// contacts open, which bounds the growth until the step is larger still).
+fn blow_up_fraction(s: Scheme) -> f64 {
+    match s {
+        Scheme::Beeman | Scheme::Euler => 2.0,
+        Scheme::Verlet => 1.7,
+        Scheme::Gear => 4.0,
+    }
+}
+
+#[test]
+fn energy_made_by_an_unstable_step_never_ends_done_or_escaped() {
+    // The columns at ω0·dt = 3 (Beeman, at rest or 0.1 mm deep), and every
+    // scheme just past where its column blows up.
+    let mut cases = vec![
+        (Scheme::Beeman, Dt::OmegaDt(3.0), 0.0),
+        (Scheme::Beeman, Dt::OmegaDt(3.0), 1e-4),
+    ];
+    for s in Scheme::ALL {
+        cases.push((s, Dt::Fraction(blow_up_fraction(s)), 0.0));
+        cases.push((s, Dt::Fraction(blow_up_fraction(s)), 1e-4));
+    }
+    for (s, dt, deeper) in &cases {
+        // What happens with no guard: the run blows up.
+        let free = three_with(*s, dt, *deeper, 1.0, |p| {
+            p.stop.max_energy_gain = Limit::Off;
+            p.stop.max_energy_residual = Limit::Off;
+            p.stop.max_dissipation = Limit::Off;
+        });
+        assert!(
+            free.reason == StopReason::Escaped || free.energy.max_gain_ratio > 1.0,
+            "{s:?} {deeper} m deep: no blow-up without the guards: {:?} {:?}",
+            free.reason,
+            free.energy
+        );
+        // With the default guards: stopped for the energy it made, the
+        // gain in the reason as the book stored it.
+        let o = three(*s, dt, *deeper, 1.0);
+        let e = o.energy;
+        assert_eq!(
+            o.reason,
+            StopReason::Unstable,
+            "{s:?} {deeper} m deep: {}",
+            o.detail
+        );
+        assert!(
+            o.cause.is_some_and(|c| c.made_energy()),
+            "{s:?} {deeper} m deep: {:?} {}",
+            o.cause,
+            o.detail
+        );
+        let quoted = format!(
+            "largest gain of the phase {:.4e} J, {:.3} of",
+            e.max_gain_j, e.max_gain_ratio
+        );
+        assert!(o.detail.contains(&quoted), "{quoted:?} not in {}", o.detail);
+        assert!(o.time <= free.time, "{s:?}: stopped after the blow-up");
+        println!("{s:?}, {deeper} m deep: {:?}: {}", o.cause, o.detail);
+    }
+    // The columns at ω0·dt = 3 are stopped by the gain guard itself.
+    for (s, dt, deeper) in &cases[..2] {
+        let o = three(*s, dt, *deeper, 1.0);
+        assert_eq!(o.cause, Some(Instability::EnergyGain), "{}", o.detail);
+        assert!(o.energy.max_gain_ratio > 0.05, "{:?}", o.energy);
+    }
+}
+
+#[test]
+fn a_stable_column_at_half_its_limit_settles_without_making_energy() {
+    for s in Scheme::ALL {
+        for deeper in [0.0, 1e-4] {
+            let o = three(s, &Dt::Fraction(0.5), deeper, 2.0);
+            assert!(
+                matches!(o.reason, StopReason::Settled | StopReason::Stagnant),
+                "{s:?} {deeper} m deep: {:?} {}",
+                o.reason,
+                o.detail
+            );
+            let tol = Params::default().stop.max_energy_gain.value().unwrap();
+            let e = o.energy;
+            assert!(
+                e.max_gain_ratio < 0.1 * tol,
+                "{s:?} {deeper} m deep: gain {} of the available",
+                e.max_gain_ratio
+            );
+            assert!(e.available_j > 0.0 && e.dissipated_ratio < 1.0, "{e:?}");
+            println!("{s:?}, {deeper} m deep: {e:?}");
+        }
+    }
 }
 
 /// The measured limit of the column, as a fraction of the predicted one
@@ -446,6 +643,67 @@ fn the_energy_residual_closes_over_the_dissipated_energy() {
 }
 
 #[test]
+fn elastic_bounces_dissipate_nothing_their_springs_error_is_the_residual() {
+    // Beads dropped onto the floor and onto each other, head-on, with no
+    // dashpot: nothing dissipates. The Coulomb model keeps the energy book
+    // on (it could dissipate), and with no tangential motion it does
+    // nothing. Where a contact switches on or off within a step the
+    // trapezoid misses the spring's work by −½ k ξ_then ξ_now: that is the
+    // integrator's error, so it must show in the residual, not as
+    // dissipation.
+    for s in Scheme::ALL {
+        let mut p = bare();
+        p.container.floor = true;
+        p.gravity.vector = [0.0, 0.0, -9.81];
+        p.contact.tangential = Tangential::Coulomb;
+        p.bead.gamma = 0.0;
+        p.wall.gamma = 0.0;
+        p.integrator.scheme = s;
+        p.integrator.dt = 2e-5;
+        let (d, m) = (0.02, 0.05);
+        let mut w = world(
+            &p,
+            &[
+                bead(1, [0.1, 0.1, 0.03], [0.0; 3], d, m),
+                bead(2, [0.1, 0.1, 0.07], [0.0, 0.0, -0.5], d, m),
+            ],
+        );
+        let (mut book, o0) = EnergyBook::open(&w, None);
+        let e0 = o0.kinetic_energy + o0.potential_energy + o0.elastic_energy;
+        let mut bounces = 0;
+        let mut touching = false;
+        let mut worst = 0.0f64;
+        for _ in 0..25_000 {
+            w.step();
+            let (o, _) = book.read(&w, None);
+            if (o.contacts > 0) != touching {
+                touching = o.contacts > 0;
+                bounces += touching as u32;
+            }
+            worst = worst.max(o.energy_residual.abs());
+            // Gear evaluates the forces at its predicted positions, then
+            // corrects them: the work on the corrected path is not the
+            // springs' (here up to about 1e-4 of the energy, drifting).
+            let tol = if s == Scheme::Gear { 1e-3 } else { 1e-12 };
+            assert!(
+                o.dissipated_energy.abs() < tol * e0,
+                "{s:?}: {} J dissipated by elastic contacts",
+                o.dissipated_energy
+            );
+        }
+        assert!(bounces >= 10, "{s:?}: {bounces} contacts");
+        // The switching errors are there, in the residual, and small
+        // (symplectic Euler's velocity is half a step ahead of its
+        // positions: its measured energy swings by ½ F·v dt in a contact).
+        let bound = if s == Scheme::Euler { 0.1 } else { 1e-2 };
+        assert!(
+            worst > 1e-9 * e0 && worst < bound * e0,
+            "{s:?}: residual {worst} of {e0} J"
+        );
+    }
+}
+
+#[test]
 fn sliding_friction_dissipates_what_the_slide_loses() {
     // A sphere launched sliding on the floor (Coulomb, μ = 0.3) slides,
     // then rolls: kinetic energy lost = work of friction = what the cap
@@ -463,14 +721,12 @@ fn sliding_friction_dissipates_what_the_slide_loses() {
         &p,
         &[bead(1, [0.1, 0.1, 0.5 * d - xi], [1.0, 0.0, 0.0], d, m)],
     );
-    let e0 = {
-        let o = w.observe(None);
-        o.kinetic_energy + o.potential_energy + o.elastic_energy
-    };
+    let (mut book, o) = EnergyBook::open(&w, None);
+    let e0 = o.kinetic_energy + o.potential_energy + o.elastic_energy;
     for _ in 0..200_000 {
         w.step();
     }
-    let o = w.observe(None);
+    let (o, _) = book.read(&w, None);
     let lost = e0 - (o.kinetic_energy + o.potential_energy + o.elastic_energy);
     // Sliding ends at 5/7 v0: (1 − 5/7) of the kinetic energy is dissipated... of
     // translation; rotation keeps 2/7 of the rest: KE_end = ½ m (5/7 v0)² (1 + 2/5).

@@ -206,9 +206,8 @@ fn meta(id: &str, status: Status, seed: u64, t_stop: f64, git: Option<GitState>)
         time,
         steps: 100,
         detail: String::new(),
-        max_energy_residual: 0.0,
-        max_energy_residual_ratio: 0.0,
-        max_energy_gain_ratio: 0.0,
+        cause: None,
+        energy: Default::default(),
     };
     Meta {
         run_id: id.into(),

@@ -5,6 +5,7 @@
 
 mod common;
 
+use cannonball::engine::run::EnergyBook;
 use cannonball::engine::world::{Model, World};
 use cannonball::engine::{BodyInit, V3};
 use cannonball::scenario::Params;
@@ -328,11 +329,11 @@ fn study_energy_bookkeeping_counts_what_the_walls_feed_in() {
         &p,
         &[bead(1, [0.0, 0.0, 0.5 * D + 1e-6], [0.0, 0.0, -1.0], D, M)],
     );
-    let start = w.observe(None);
+    let (mut book, start) = EnergyBook::open(&w, None);
     for _ in 0..20_000 {
         w.step();
     }
-    let end = w.observe(None);
+    let (end, _) = book.read(&w, None);
     assert_eq!(end.contacts, 0, "the bounce is over");
     let gain = end.kinetic_energy - start.kinetic_energy;
     let e = w.beads.v[0].z;
@@ -415,7 +416,10 @@ fn the_profile_is_chosen_in_a_scenario_or_with_set_and_layers_its_defaults() {
     assert_eq!(p.integrator.dt, 5e-5);
     assert_eq!(p.settle.max_time, 0.7);
     assert_eq!(p.stop.window_steps, 1000);
-    assert_eq!(p.stop.max_energy_gain, None);
+    assert_eq!(
+        p.stop.max_energy_gain,
+        Params::default().stop.max_energy_gain
+    );
     assert_eq!(p.bead.gamma, 150.0);
     assert_eq!(
         sc.provenance.get("integrator.dt").map(String::as_str),

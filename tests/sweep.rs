@@ -217,17 +217,7 @@ fn every_shipped_scenario_loads_expands_and_passes_check() {
     // The files the README tells users to run: each loads, expands into
     // its plan, and `cannonball check` passes it (exit 0), except the
     // stiff suite, which holds steps beyond the limit on purpose (exit 2).
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
-    let mut files = Vec::new();
-    for dir in [root.clone(), root.join("study")] {
-        for e in std::fs::read_dir(&dir).unwrap() {
-            let p = e.unwrap().path();
-            if p.extension().is_some_and(|x| x == "toml") {
-                files.push(p);
-            }
-        }
-    }
-    files.sort();
+    let files = shipped();
     assert!(files.len() >= 14, "{files:?}");
     for f in &files {
         let name = f.display().to_string();
@@ -243,6 +233,92 @@ fn every_shipped_scenario_loads_expands_and_passes_check() {
             String::from_utf8_lossy(&out.stderr)
         );
     }
+}
+
+/// Every shipped scenario file, sorted.
+fn shipped() -> Vec<PathBuf> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    let mut files = Vec::new();
+    for dir in [root.clone(), root.join("study")] {
+        for e in std::fs::read_dir(&dir).unwrap() {
+            let p = e.unwrap().path();
+            if p.extension().is_some_and(|x| x == "toml") {
+                files.push(p);
+            }
+        }
+    }
+    files.sort();
+    files
+}
+
+#[test]
+fn every_shipped_scenario_passes_the_default_energy_guards() {
+    // The first and last point of every shipped sweep (the ends of its
+    // axes), on a bed cut to 300 beads and shortened phases, under the
+    // default guards: no energy guard may fire. The stiff suite's points
+    // past their predicted limit are left out (they are meant to fail);
+    // its 0.9 points are the closest a stable run comes to its limit.
+    // (The whole sweeps, at full size, are the README's measurement.)
+    use cannonball::engine::run::{Collect, Instability, simulate};
+    let mut worst = (0.0f64, 0.0f64, 0.0f64);
+    let mut ran = 0;
+    for f in shipped() {
+        let name = f.display().to_string();
+        let s = cannonball::scenario::load(&f, &[]).unwrap_or_else(|e| panic!("{e}"));
+        let plan = expand(&s).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let mut points: Vec<&plan::PlannedRun> = plan
+            .runs
+            .iter()
+            .filter(|r| r.repetition == 0)
+            .filter(|r| {
+                r.params
+                    .integrator
+                    .dt_limit_fraction
+                    .is_none_or(|x| x <= 0.9)
+            })
+            .collect();
+        points.dedup_by_key(|r| r.point);
+        let ends = [points.first(), points.last()];
+        let mut seen = std::collections::BTreeSet::new();
+        for r in ends.into_iter().flatten() {
+            if !seen.insert(r.point) {
+                continue;
+            }
+            let mut p = r.params.clone();
+            p.bed.count = p.bed.count.min(300);
+            p.settle.max_time = p.settle.max_time.min(0.3);
+            p.settle.min_time = p.settle.min_time.min(p.settle.max_time);
+            p.stop.max_time = p.stop.max_time.min(0.15);
+            p.stop.min_time = p.stop.min_time.min(p.stop.max_time);
+            cannonball::engine::preflight::resolve_dt(&mut p).unwrap();
+            let (o, _, _) = simulate(&p, None, &mut Collect::default())
+                .unwrap_or_else(|e| panic!("{name} point {}: {e}", r.point));
+            for ph in o.settle.iter().chain(o.shot.iter()) {
+                // The cut-down bed is thin: a 20 m/s ball can reach the
+                // floor through it and trip the overlap guard, which is
+                // not what this test is about; the energy guards must not
+                // fire.
+                assert!(
+                    ph.cause
+                        .is_none_or(|c| !c.made_energy() && c != Instability::Chatter),
+                    "{name} point {} ({:?}): {}",
+                    r.point,
+                    ph.phase,
+                    ph.detail
+                );
+                let e = ph.energy;
+                worst.0 = worst.0.max(e.max_gain_ratio);
+                worst.1 = worst.1.max(e.dissipated_ratio);
+                worst.2 = worst.2.max(e.max_residual_ratio);
+            }
+            ran += 1;
+        }
+    }
+    assert!(ran >= 28, "{ran} runs");
+    println!(
+        "{ran} runs: largest gain {:.3e}, dissipation {:.3}, residual {:.3e} of the available energy",
+        worst.0, worst.1, worst.2
+    );
 }
 
 #[test]

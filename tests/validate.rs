@@ -7,6 +7,7 @@
 //! in tests/sweep.rs.
 
 use cannonball::scenario::Params;
+use cannonball::scenario::params::Limit;
 use cannonball::scenario::validate::{name_problem, validate};
 
 type Edit = fn(&mut Params);
@@ -80,28 +81,41 @@ fn the_numerics_keys_refuse_each_bad_value_and_accept_their_edge() {
         (
             "stop.max_energy_gain",
             vec![
-                |p| p.stop.max_energy_gain = Some(0.0),
-                |p| p.stop.max_energy_gain = Some(-1.0),
-                |p| p.stop.max_energy_gain = Some(10.000001),
-                |p| p.stop.max_energy_gain = Some(NAN),
+                |p| p.stop.max_energy_gain = Limit::At(0.0),
+                |p| p.stop.max_energy_gain = Limit::At(-1.0),
+                |p| p.stop.max_energy_gain = Limit::At(NAN),
+                |p| p.stop.max_energy_gain = Limit::At(INF),
             ],
             vec![
-                |p| p.stop.max_energy_gain = Some(10.0),
-                |p| p.stop.max_energy_gain = Some(1e-9),
-                |p| p.stop.max_energy_gain = None,
+                |p| p.stop.max_energy_gain = Limit::At(1e-9),
+                |p| p.stop.max_energy_gain = Limit::At(10.0),
+                |p| p.stop.max_energy_gain = Limit::Off,
             ],
+        ),
+        (
+            "stop.max_dissipation",
+            vec![
+                |p| p.stop.max_dissipation = Limit::At(0.999_999),
+                |p| p.stop.max_dissipation = Limit::At(0.0),
+                |p| p.stop.max_dissipation = Limit::At(NAN),
+            ],
+            vec![|p| p.stop.max_dissipation = Limit::At(1.0), |p| {
+                p.stop.max_dissipation = Limit::Off
+            }],
         ),
         (
             "stop.max_energy_residual",
             vec![
-                |p| p.stop.max_energy_residual = 0.0,
-                |p| p.stop.max_energy_residual = -1.0,
-                |p| p.stop.max_energy_residual = INF,
-                |p| p.stop.max_energy_residual = NAN,
+                |p| p.stop.max_energy_residual = Limit::At(0.0),
+                |p| p.stop.max_energy_residual = Limit::At(-1.0),
+                |p| p.stop.max_energy_residual = Limit::At(NAN),
+                |p| p.stop.max_energy_residual = Limit::At(INF),
             ],
-            vec![|p| p.stop.max_energy_residual = 1e-9, |p| {
-                p.stop.max_energy_residual = 1e300
-            }],
+            vec![
+                |p| p.stop.max_energy_residual = Limit::At(1e-9),
+                |p| p.stop.max_energy_residual = Limit::At(1e300),
+                |p| p.stop.max_energy_residual = Limit::Off,
+            ],
         ),
         (
             "probe.speed",

@@ -28,8 +28,17 @@ pub struct Layout {
     pub hist: usize,
     /// History vectors per body of the integrator (spin, when rotating).
     pub spin_hist: usize,
-    /// Some contact dissipates: per-body dissipated energy.
+    /// Some contact dissipates: the per-body work of the contact forces
+    /// (the energy book's exact dissipation, see `World::energy_raw`).
     pub dissipation: bool,
+    /// Some pair has a dashpot: the per-body dashpot count.
+    pub damped: bool,
+    /// Dissipating with walls: the per-body wall work and last wall force
+    /// (and torque, when rotating).
+    pub walls: bool,
+    /// The last step's displacement (the study's scheme, whose corrector
+    /// overwrites the position the work needs).
+    pub last_step: bool,
 }
 
 /// A set of bodies of one kind (the beads, or the large bodies), one array per
@@ -62,9 +71,24 @@ pub struct Bodies {
     pub spin_hist: Vec<V3>,
     /// 1 / (2/5 m R²).
     pub inv_inertia: Vec<f64>,
-    /// Energy dissipated so far in the contacts this body owns [J] (see
-    /// `World::observe`); empty when nothing dissipates.
-    pub dissipated: Vec<f64>,
+    /// Work done on this body by every contact force since the world was
+    /// made [J], translation and spin, summed step by step with the
+    /// trapezoidal rule on the displacement the scheme took: ½ (F(t − dt) +
+    /// F(t))·(x(t) − x(t − dt)) (see `World::energy_raw`). Empty when
+    /// nothing dissipates.
+    pub work: Vec<f64>,
+    /// Energy the dashpots (and a clamp) of the pair contacts this body
+    /// owns have taken, counted from their power [J]; empty when no pair
+    /// is damped.
+    pub dashpot: Vec<f64>,
+    /// Work of the walls' forces alone on this body [J], and the last
+    /// wall force and torque (the trapezoid's older end). Empty unless the
+    /// scene dissipates and has walls.
+    pub wall_work: Vec<f64>,
+    pub wall_f: Vec<V3>,
+    pub wall_t: Vec<V3>,
+    /// The last step's displacement x(t) − x(t − dt) (`layout.last_step`).
+    pub last_step: Vec<V3>,
     pub layout: Layout,
 }
 
@@ -96,7 +120,20 @@ impl Bodies {
                 .collect();
         }
         if layout.dissipation {
-            b.dissipated = vec![0.0; n];
+            b.work = vec![0.0; n];
+            if layout.walls {
+                b.wall_work = vec![0.0; n];
+                b.wall_f = vec![V3::zeros(); n];
+                if layout.rotation {
+                    b.wall_t = vec![V3::zeros(); n];
+                }
+            }
+        }
+        if layout.damped {
+            b.dashpot = vec![0.0; n];
+        }
+        if layout.last_step {
+            b.last_step = vec![V3::zeros(); n];
         }
         b
     }
@@ -132,10 +169,9 @@ impl Bodies {
             .collect()
     }
 
-    /// Energy dissipated in the contacts these bodies own [J], summed in
-    /// index order.
-    pub fn dissipated_energy(&self) -> f64 {
-        self.dissipated.iter().sum()
+    /// Σ of one per-body energy buffer, in index order.
+    pub fn total(v: &[f64]) -> f64 {
+        v.iter().sum()
     }
 
     /// Kinetic energy, translational plus rotational [J], summed in index order.

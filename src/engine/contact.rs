@@ -36,6 +36,18 @@ pub trait Normal: Send + Sync + 'static {
     fn damping(c: &PairCoef, xi: f64, vn: f64) -> f64;
     /// Elastic energy stored at overlap ξ.
     fn energy(c: &PairCoef, xi: f64) -> f64;
+    /// The trapezoidal rule's error on this spring's work over a step from
+    /// overlap ξ_then to ξ_now (≤ 0: apart, no force): the work
+    /// −½ (F(ξ_then) + F(ξ_now)) (ξ_now − ξ_then) plus the change of the
+    /// energy. The energy book takes it out of the contacts' work, so that
+    /// the dissipation holds the dashpots' and friction's work only and
+    /// the springs' error stays in the residual. Called where a contact
+    /// begins or ends within a step.
+    fn quadrature_error(c: &PairCoef, xi_then: f64, xi_now: f64) -> f64 {
+        let f = |x: f64| if x > 0.0 { Self::elastic(c, x) } else { 0.0 };
+        let u = |x: f64| if x > 0.0 { Self::energy(c, x) } else { 0.0 };
+        -0.5 * (f(xi_then) + f(xi_now)) * (xi_now - xi_then) + u(xi_now) - u(xi_then)
+    }
 }
 
 /// Linear spring k_n ξ and linear dashpot γ v_n (paper eq. 1).
@@ -52,6 +64,18 @@ impl Normal for Hooke {
     #[inline(always)]
     fn energy(c: &PairCoef, xi: f64) -> f64 {
         0.5 * c.kn * xi * xi
+    }
+    /// Exactly zero when in touch at both ends: the trapezoid is exact for
+    /// a linear spring. Where the contact began, ½ k ξ_then ξ_now (≤ 0:
+    /// the trapezoid charges the spring work for the gap it closed); where
+    /// it ended, −½ k ξ_then ξ_now (≥ 0).
+    #[inline(always)]
+    fn quadrature_error(c: &PairCoef, xi_then: f64, xi_now: f64) -> f64 {
+        match (xi_then > 0.0, xi_now > 0.0) {
+            (true, true) | (false, false) => 0.0,
+            (false, true) => 0.5 * c.kn * xi_then * xi_now,
+            (true, false) => -0.5 * c.kn * xi_then * xi_now,
+        }
     }
 }
 
@@ -179,11 +203,12 @@ impl Tangential for CoulombTangential {
 
 /// One contact: force on body i, for rotating models n × F_t (the torque on
 /// a body of radius R at this contact is −R n × F_t), and the power the
-/// contact dissipates [W] (compiled out when neither the dashpot nor the
-/// tangential model dissipates). `n` points from j to i, `xi` > 0
-/// is the overlap, `vc` the relative velocity of the contact points. Normal
-/// force (k_n ξ − γ v_n) n (SPEC §2, eq. 1); what the dashpot and a clamp
-/// take from the normal force, −(F_n − k_n ξ) v_n, is dissipated.
+/// contact dissipates [W], counted from the forces and the velocity they
+/// see (compiled out when neither the dashpot nor the tangential model
+/// dissipates). `n` points from j to i, `xi` > 0 is the overlap, `vc` the
+/// relative velocity of the contact points. Normal force (k_n ξ − γ v_n) n
+/// (SPEC §2, eq. 1); what the dashpot and a clamp take from the normal
+/// force, −(F_n − k_n ξ) v_n, is dissipated.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub fn contact<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bool>(
@@ -194,6 +219,43 @@ pub fn contact<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bool>(
     shear: &mut V3,
     dt: f64,
 ) -> (V3, V3, f64) {
+    let k = contact_parts::<N, T, DAMP, CLAMP>(c, xi, n, vc, shear, dt);
+    let p = match (DAMP, T::DISSIPATES) {
+        (false, false) => 0.0,
+        (false, true) => k.tangential_power,
+        (true, _) => k.normal_power + k.tangential_power,
+    };
+    (k.force, k.torque, p)
+}
+
+/// What one contact does (see [`contact`]), its normal and tangential
+/// powers apart.
+#[derive(Debug, Clone, Copy)]
+pub struct ContactForce {
+    pub force: V3,
+    /// n × F_t (rotating models; zero otherwise).
+    pub torque: V3,
+    /// The dashpot's power γ v_n², or with the clamp on k_n ξ v_n (what the
+    /// clamp takes from the elastic force): −(F_n − k_n ξ) v_n either way;
+    /// zero without a dashpot.
+    pub normal_power: f64,
+    /// The tangential model's power (its own count, at the velocity the
+    /// force sees).
+    pub tangential_power: f64,
+}
+
+/// [`contact`] with the normal and tangential powers apart: the kernels
+/// count the dashpot on its own and the rest from the contacts' work.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub fn contact_parts<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bool>(
+    c: &PairCoef,
+    xi: f64,
+    n: &V3,
+    vc: &V3,
+    shear: &mut V3,
+    dt: f64,
+) -> ContactForce {
     let vn = vc.dot(n);
     let el = N::elastic(c, xi);
     let mut fn_mag = el;
@@ -213,17 +275,19 @@ pub fn contact<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bool>(
     } else {
         V3::zeros()
     };
-    // The dashpot's power γ v_n², or with the clamp on k_n ξ v_n (what the
-    // clamp takes from the elastic force): −(F_n − k_n ξ) v_n either way.
-    let p = match (DAMP, T::DISSIPATES) {
-        (false, false) => 0.0,
-        (false, true) => pt,
-        (true, _) => {
-            let pn = if CLAMP && clamped { el * vn } else { damp * vn };
-            pn + pt
-        }
+    let pn = if !DAMP {
+        0.0
+    } else if CLAMP && clamped {
+        el * vn
+    } else {
+        damp * vn
     };
-    (f, tq, p)
+    ContactForce {
+        force: f,
+        torque: tq,
+        normal_power: pn,
+        tangential_power: if T::DISSIPATES { pt } else { 0.0 },
+    }
 }
 
 /// Closed forms of the linear spring–dashpot (SPEC §6), for tests and for

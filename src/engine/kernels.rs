@@ -8,7 +8,7 @@
 use std::ops::Range;
 
 use super::V3;
-use super::contact::{Normal, Tangential, contact};
+use super::contact::{Normal, Tangential, contact_parts};
 use super::integrate::Scheme;
 use super::walls::wall_forces;
 use super::world::World;
@@ -88,7 +88,10 @@ macro_rules! region_body {
         let g = $s.model.gravity.unwrap_or_else(V3::zeros);
         let walls = $s.model.walls;
         let (c, cw, cb) = ($s.model.bead_bead, $s.model.bead_wall, $s.model.ball_bead);
+        // The energy book: every contact's work (gather pass), the pair
+        // dashpots' count (pair pass), the walls' work apart.
         let diss = DAMP || T::DISSIPATES;
+        let wall_book = diss && walls.any();
         let threads = $s.threads();
         let n = $s.beads.len();
         let nl = &$s.nl;
@@ -97,7 +100,8 @@ macro_rules! region_body {
         let lg = &$s.large;
         let b = &mut $s.beads;
         debug_assert_eq!(b.hist.len(), n * S::HIST);
-        let (radius, inv_mass, inv_inertia) = (&b.radius, &b.inv_mass, &b.inv_inertia);
+        let (radius, mass, inv_mass, inv_inertia) =
+            (&b.radius, &b.mass, &b.inv_mass, &b.inv_inertia);
         // Positions: read by the pair pass, corrected in place by schemes
         // that correct positions (gather pass, own beads only).
         let xs = Ptr::new(&mut b.x);
@@ -111,8 +115,16 @@ macro_rules! region_body {
         let ct = Ptr::new(&mut $s.cand_t);
         let cp = Ptr::new(&mut $s.cand_p);
         let lsh = Ptr::new(&mut $s.large_shear);
-        // Dissipated energy per bead: own pairs (pair pass), walls (gather).
-        let ds = Ptr::new(&mut b.dissipated);
+        // The energy book per bead: the dashpots of its own pairs (pair
+        // pass); its contacts' work, its walls' work and last wall force
+        // and torque (gather pass).
+        let dash = Ptr::new(&mut b.dashpot);
+        let work = Ptr::new(&mut b.work);
+        let (wwork, wf, wt) = (
+            Ptr::new(&mut b.wall_work),
+            Ptr::new(&mut b.wall_f),
+            Ptr::new(&mut b.wall_t),
+        );
         // Read by the pair pass, written by the gather pass.
         let (vp, wp) = (Ptr::new(&mut b.vp), Ptr::new(&mut b.wp));
         // Written by the gather pass only.
@@ -147,6 +159,9 @@ macro_rules! region_body {
                 let mut f_i = V3::zeros();
                 let mut t_i = V3::zeros();
                 let mut p_i = 0.0;
+                // The springs' quadrature error of the contacts that began
+                // or ended this step (see `switching`).
+                let mut e_i = 0.0;
                 for k in nl.start[i] as usize..nl.start[i + 1] as usize {
                     let j = nl.nbr[k] as usize;
                     let d = xi - unsafe { *xs.get(j) };
@@ -154,7 +169,13 @@ macro_rules! region_body {
                     let rs = ri + radius[j];
                     let slot = nl.rev_slot[k] as usize;
                     let f = unsafe { fp.at(slot) };
+                    // The slot still holds the last step's force: zero
+                    // when the pair was apart (or the slot is fresh).
+                    let was = diss && !$init && *f != V3::zeros();
                     if r2 >= rs * rs {
+                        if was {
+                            e_i += switching::<N>(&c, xn, i, j, rs, rs - r2.sqrt());
+                        }
                         *f = V3::zeros();
                         if T::ROTATION {
                             unsafe { *tp.at(slot) = V3::zeros() };
@@ -175,16 +196,18 @@ macro_rules! region_body {
                     } else {
                         &mut dummy
                     };
-                    let (fk, tq, pk) =
-                        contact::<N, T, DAMP, CLAMP>(&c, rs - r, &nrm, &vc, shear, dt);
-                    *f = fk;
-                    f_i += fk;
-                    if diss {
-                        p_i += pk;
+                    if diss && !$init && !was {
+                        e_i += switching::<N>(&c, xn, i, j, rs, rs - r);
+                    }
+                    let k = contact_parts::<N, T, DAMP, CLAMP>(&c, rs - r, &nrm, &vc, shear, dt);
+                    *f = k.force;
+                    f_i += k.force;
+                    if DAMP {
+                        p_i += k.normal_power;
                     }
                     if T::ROTATION {
-                        unsafe { *tp.at(slot) = tq };
-                        t_i += tq;
+                        unsafe { *tp.at(slot) = k.torque };
+                        t_i += k.torque;
                     }
                 }
                 unsafe {
@@ -192,8 +215,11 @@ macro_rules! region_body {
                     if T::ROTATION {
                         *to.at(i) = t_i;
                     }
+                    if DAMP && !$init {
+                        *dash.at(i) += p_i * dt;
+                    }
                     if diss && !$init {
-                        *ds.at(i) += p_i * dt;
+                        *work.at(i) -= e_i;
                     }
                 }
             }
@@ -212,13 +238,21 @@ macro_rules! region_body {
                     let d = unsafe { *xs.get(i) } - xb;
                     let r2 = d.norm_squared();
                     let rs = radius[i] + rb;
+                    let was = diss && !$init && unsafe { *cf.get(slot) } != V3::zeros();
+                    // The ball's position of the last step (the large
+                    // bodies keep theirs in `xn` until they are stepped).
+                    let gap_then = || rs - (unsafe { *xn.get(i) } - lg.xn[lb]).norm();
                     if r2 >= rs * rs {
+                        if was {
+                            let e = N::quadrature_error(&cb, gap_then(), rs - r2.sqrt());
+                            unsafe { *work.at(i) -= e };
+                        }
                         unsafe {
                             *cf.at(slot) = V3::zeros();
                             if T::ROTATION {
                                 *ct.at(slot) = V3::zeros();
                             }
-                            if diss {
+                            if DAMP {
                                 *cp.at(slot) = 0.0;
                             }
                             if T::HISTORY {
@@ -238,18 +272,21 @@ macro_rules! region_body {
                     } else {
                         &mut dummy
                     };
-                    let (f, tq, pk) =
-                        contact::<N, T, DAMP, CLAMP>(&cb, rs - r, &nrm, &vc, shear, dt);
+                    if diss && !$init && !was {
+                        let e = N::quadrature_error(&cb, gap_then(), rs - r);
+                        unsafe { *work.at(i) -= e };
+                    }
+                    let k = contact_parts::<N, T, DAMP, CLAMP>(&cb, rs - r, &nrm, &vc, shear, dt);
                     unsafe {
-                        *fo.at(i) += f;
-                        *cf.at(slot) = f;
-                        if diss {
-                            *cp.at(slot) = pk;
+                        *fo.at(i) += k.force;
+                        *cf.at(slot) = k.force;
+                        if DAMP {
+                            *cp.at(slot) = k.normal_power;
                         }
                         if T::ROTATION {
                             // n × F_t, like the pair slots; the gather scales by −R_i.
-                            *to.at(i) += tq;
-                            *ct.at(slot) = tq;
+                            *to.at(i) += k.torque;
+                            *ct.at(slot) = k.torque;
                         }
                     }
                 }
@@ -281,23 +318,34 @@ macro_rules! region_body {
                     V3::zeros()
                 };
                 let pos = unsafe { xs.at(i) };
+                let (mut fw, mut tw) = (V3::zeros(), V3::zeros());
                 if walls.any() {
                     let shear = if T::HISTORY {
                         unsafe { wsh.at(i) }
                     } else {
                         &mut dummy
                     };
-                    let (fw, tw, pw) = wall_forces::<N, T, DAMP, CLAMP>(
+                    (fw, tw) = wall_forces::<N, T, DAMP, CLAMP>(
                         &walls, &cw, pos, vpi, &wpi, radius[i], shear, dt,
                     );
                     f += fw;
                     tq += tw;
-                    if diss && !$init {
-                        unsafe { *ds.at(i) += pw * dt };
-                    }
                 }
                 let a_new = f * inv_mass[i] + g;
                 unsafe {
+                    // The trapezoid's older end: the force of the last step
+                    // (from its acceleration), where the body was.
+                    let (a_old, x_old) = (*a.at(i), *xn.at(i));
+                    if wall_book && !$init {
+                        let e = wall_switching::<N>(&walls, &cw, &x_old, pos, radius[i]);
+                        *work.at(i) -= e;
+                        *wwork.at(i) -= e;
+                    }
+                    let (w_old, al_old) = if T::ROTATION && diss {
+                        (*w.at(i), *al.at(i))
+                    } else {
+                        (V3::zeros(), V3::zeros())
+                    };
                     let h = hist.slice(i * S::HIST, S::HIST);
                     let xni = S::translate($init, pos, v.at(i), vpi, a.at(i), h, a_new, dt);
                     *xn.at(i) = xni;
@@ -308,6 +356,42 @@ macro_rules! region_body {
                         let al_new = tq * inv_inertia[i];
                         let h = shist.slice(i * S::SPIN_HIST, S::SPIN_HIST);
                         S::spin($init, w.at(i), wp.at(i), al.at(i), h, al_new, dt);
+                    }
+                    if diss {
+                        // The work of the contact forces over the step just
+                        // taken, trapezoidal on the displacement (and, when
+                        // rotating, on the mean spin): exact for the
+                        // scheme's own discrete energy, sign friction
+                        // included (see `World::energy_raw`).
+                        let dx = *pos - x_old;
+                        let rot = if T::ROTATION {
+                            (w_old + *w.at(i)) * (0.5 * dt)
+                        } else {
+                            V3::zeros()
+                        };
+                        if !$init {
+                            let f_old = (a_old - g) * mass[i];
+                            let mut wk = 0.5 * (f_old + f).dot(&dx);
+                            if T::ROTATION {
+                                wk += 0.5 * (al_old / inv_inertia[i] + tq).dot(&rot);
+                            }
+                            *work.at(i) += wk;
+                        }
+                        if wall_book {
+                            let fo = *wf.at(i);
+                            let to = if T::ROTATION { *wt.at(i) } else { V3::zeros() };
+                            if !$init && (fo != V3::zeros() || fw != V3::zeros()) {
+                                let mut ww = 0.5 * (fo + fw).dot(&dx);
+                                if T::ROTATION {
+                                    ww += 0.5 * (to + tw).dot(&rot);
+                                }
+                                *wwork.at(i) += ww;
+                            }
+                            *wf.at(i) = fw;
+                            if T::ROTATION {
+                                *wt.at(i) = tw;
+                            }
+                        }
                     }
                 }
             }
@@ -382,4 +466,50 @@ impl World {
     ) -> f64 {
         region_body!(self, init)
     }
+}
+
+/// The springs' quadrature error of the pair (i, j) over the step just
+/// taken, when the pair began or ended touching in it: the trapezoidal
+/// work of the spring (summed per body in the gather pass) differs from the
+/// change of its energy where the force switches on or off within the
+/// step, by −½ k ξ_then ξ_now for a linear spring. That error is the
+/// integrator's, so it is taken out of the work (and lands in the
+/// residual, not in the dissipation). `xi_now` is the overlap now (≤ 0:
+/// apart); the last step's comes from the positions then, in `xn` during
+/// the pair pass. A pair in touch at both ends contributes nothing.
+#[inline(always)]
+fn switching<N: Normal>(
+    c: &super::contact::PairCoef,
+    xn: Ptr<V3>,
+    i: usize,
+    j: usize,
+    rs: f64,
+    xi_now: f64,
+) -> f64 {
+    // SAFETY: `xn` is only read during the pair pass (the gather pass
+    // writes it after the barrier); i and j are beads of the list.
+    let then = rs - unsafe { *xn.get(i) - *xn.get(j) }.norm();
+    N::quadrature_error(c, then, xi_now)
+}
+
+/// The walls' springs' quadrature error for a body that moved from
+/// `x_then` to `x_now` (see [`switching`]): one term per plane it began or
+/// ended touching.
+#[inline(always)]
+fn wall_switching<N: Normal>(
+    walls: &super::walls::Walls,
+    c: &super::contact::PairCoef,
+    x_then: &V3,
+    x_now: &V3,
+    r: f64,
+) -> f64 {
+    let mut e = 0.0;
+    for &(_, axis, pos, sign) in walls.planes() {
+        let then = r - sign * (x_then[axis] - pos);
+        let now = r - sign * (x_now[axis] - pos);
+        if (then > 0.0) != (now > 0.0) {
+            e += N::quadrature_error(c, then, now);
+        }
+    }
+    e
 }

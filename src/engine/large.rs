@@ -4,7 +4,7 @@
 //! integrated serially.
 
 use super::V3;
-use super::contact::{Normal, Tangential, contact};
+use super::contact::{Normal, Tangential, contact_parts};
 use super::integrate::Scheme;
 use super::walls::wall_forces;
 use super::world::World;
@@ -39,11 +39,14 @@ impl World {
             self.cand_ref[b] = xb;
         }
         let nc = self.cand.len();
+        // Zeroed: the slots are new (the energy book reads the last step's
+        // force of a slot).
+        self.cand_f.clear();
         self.cand_f.resize(nc, V3::zeros());
         if self.needs.rotation {
             self.cand_t.resize(nc, V3::zeros());
         }
-        if self.needs.dissipation {
+        if self.needs.damped {
             self.cand_p.resize(nc, 0.0);
         }
         self.counters.candidate_builds += 1;
@@ -65,6 +68,7 @@ impl World {
         let dt = self.model.dt;
         let c = self.model.ball_bead;
         let diss = DAMP || T::DISSIPATES;
+        let wall_book = diss && self.model.walls.any();
         let nlb = self.large.len();
         let lg = &mut self.large;
         for b in 0..nlb {
@@ -77,7 +81,7 @@ impl World {
                 if T::ROTATION {
                     tb -= self.cand_t[k] * rb;
                 }
-                if diss {
+                if DAMP {
                     pb += self.cand_p[k];
                 }
             }
@@ -96,13 +100,13 @@ impl World {
                     vc -= (lg.wp[b] * rb + lg.wp[b2] * lg.radius[b2]).cross(&nrm);
                 }
                 let mut s = V3::zeros();
-                let (f, tq, p) = contact::<N, T, DAMP, CLAMP>(&c, rs - r, &nrm, &vc, &mut s, dt);
-                fb += f;
-                pb += p;
-                self.large_f[b2] -= f;
+                let k = contact_parts::<N, T, DAMP, CLAMP>(&c, rs - r, &nrm, &vc, &mut s, dt);
+                fb += k.force;
+                pb += k.normal_power;
+                self.large_f[b2] -= k.force;
                 if T::ROTATION {
-                    tb -= tq * rb;
-                    self.large_t[b2] -= tq * lg.radius[b2];
+                    tb -= k.torque * rb;
+                    self.large_t[b2] -= k.torque * lg.radius[b2];
                 }
             }
             let w = if T::ROTATION { lg.wp[b] } else { V3::zeros() };
@@ -112,7 +116,7 @@ impl World {
             } else {
                 &mut none
             };
-            let (fw, tw, pw) = wall_forces::<N, T, DAMP, CLAMP>(
+            let (fw, tw) = wall_forces::<N, T, DAMP, CLAMP>(
                 &self.model.walls,
                 &self.model.ball_wall,
                 &xb,
@@ -124,13 +128,21 @@ impl World {
             );
             self.large_f[b] += fb + fw;
             self.large_t[b] += tb + tw;
-            if diss && !init {
-                lg.dissipated[b] += (pb + pw) * dt;
+            if DAMP && !init {
+                lg.dashpot[b] += pb * dt;
             }
+            self.large_wall[b] = (fw, tw);
         }
         let g = self.model.gravity.unwrap_or_else(V3::zeros);
         for i in 0..nlb {
-            let a_new = self.large_f[i] * lg.inv_mass[i] + g;
+            let f = self.large_f[i];
+            let a_new = f * lg.inv_mass[i] + g;
+            let (a_old, x_old) = (lg.a[i], lg.xn[i]);
+            let (w_old, al_old) = if T::ROTATION {
+                (lg.w[i], lg.alpha[i])
+            } else {
+                (V3::zeros(), V3::zeros())
+            };
             let h = &mut lg.hist[i * S::HIST..(i + 1) * S::HIST];
             lg.xn[i] = S::translate(
                 init,
@@ -142,8 +154,9 @@ impl World {
                 a_new,
                 dt,
             );
+            let tq = self.large_t[i];
             if T::ROTATION {
-                let al = self.large_t[i] * lg.inv_inertia[i];
+                let al = tq * lg.inv_inertia[i];
                 let h = &mut lg.spin_hist[i * S::SPIN_HIST..(i + 1) * S::SPIN_HIST];
                 S::spin(
                     init,
@@ -154,6 +167,38 @@ impl World {
                     al,
                     dt,
                 );
+            }
+            if diss {
+                // The contacts' work over the step, as for the beads
+                // (`kernels`): trapezoidal on the displacement and spin.
+                let dx = lg.x[i] - x_old;
+                let rot = if T::ROTATION {
+                    (w_old + lg.w[i]) * (0.5 * dt)
+                } else {
+                    V3::zeros()
+                };
+                if !init {
+                    let f_old = (a_old - g) * lg.mass[i];
+                    let mut wk = 0.5 * (f_old + f).dot(&dx);
+                    if T::ROTATION {
+                        wk += 0.5 * (al_old / lg.inv_inertia[i] + tq).dot(&rot);
+                    }
+                    lg.work[i] += wk;
+                }
+                if wall_book {
+                    let (fw, tw) = self.large_wall[i];
+                    if !init {
+                        let mut ww = 0.5 * (lg.wall_f[i] + fw).dot(&dx);
+                        if T::ROTATION {
+                            ww += 0.5 * (lg.wall_t[i] + tw).dot(&rot);
+                        }
+                        lg.wall_work[i] += ww;
+                    }
+                    lg.wall_f[i] = fw;
+                    if T::ROTATION {
+                        lg.wall_t[i] = tw;
+                    }
+                }
             }
         }
         self.large_f.iter_mut().for_each(|f| *f = V3::zeros());

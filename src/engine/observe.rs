@@ -39,13 +39,16 @@ pub struct Obs {
     pub potential_energy: f64,
     /// Σ ½ k_n ξ² over contacts, plus ½ k_t |s|² of tangential springs [J].
     pub elastic_energy: f64,
-    /// Energy the dashpots and friction have dissipated since the phase
-    /// began [J] (accumulated from their power every step).
+    /// Energy the contacts have dissipated since the phase began [J]: the
+    /// work the contact forces did on the bodies along the stepped
+    /// trajectory, less what their springs hold (see
+    /// `World::observe_energy`); zero in a scene where nothing dissipates.
     pub dissipated_energy: f64,
     /// kinetic + potential + elastic + dissipated − the same at the start of
-    /// the phase [J]: zero for exact integration, so the run's a-posteriori
-    /// error measure. (No external work is done on these scenes: walls are
-    /// fixed and the ball is in the initial energy of the shot.)
+    /// the phase [J]: the integrator's error (no external work is done on
+    /// these scenes: walls are fixed, the ball is in the initial energy of
+    /// the shot; under `study-code` the walls' feed is in the dissipation,
+    /// negative).
     pub energy_residual: f64,
     /// Largest ξ / smaller diameter over all contacts.
     pub max_overlap_ratio: f64,

@@ -16,7 +16,7 @@ use super::bodies::BodyInit;
 use super::contact::Oscillator;
 use super::generate::uniform;
 use super::observe::{Phase, Sample};
-use super::run::{EnergyBook, PhaseOutcome, Sink, StopReason};
+use super::run::{EnergyBook, Instability, PhaseOutcome, Sink, StopReason};
 use super::world::{Model, Walls, World};
 use crate::scenario::params::{Material, Params};
 
@@ -101,9 +101,7 @@ pub fn collision(p: &Params, sink: &mut dyn Sink) -> (PhaseOutcome, CollisionMet
     };
     let sample_every = ((p.output.sample_every / dt).round() as u64).max(1);
     let max_steps = (p.stop.max_time / dt).round() as u64;
-    let mut first = w.observe(None);
-    let mut book = EnergyBook::new(&first);
-    book.note(&mut first);
+    let (mut book, first) = EnergyBook::open(&w, None);
     sink.sample(&Sample {
         phase: Phase::Shot,
         obs: first,
@@ -170,8 +168,7 @@ pub fn collision(p: &Params, sink: &mut dyn Sink) -> (PhaseOutcome, CollisionMet
             }
         }
         if s.is_multiple_of(sample_every) || t_end.is_some() {
-            let mut ob = w.observe(None);
-            book.note(&mut ob);
+            let (ob, _) = book.read(&w, None);
             if !ob.kinetic_energy.is_finite() {
                 reason = (StopReason::Unstable, "non-finite kinetic energy".into());
                 break;
@@ -209,10 +206,9 @@ pub fn collision(p: &Params, sink: &mut dyn Sink) -> (PhaseOutcome, CollisionMet
         reason: reason.0,
         time: w.time,
         steps: w.counters.steps,
+        cause: (reason.0 == StopReason::Unstable).then_some(Instability::NonFinite),
         detail: reason.1,
-        max_energy_residual: book.max_abs,
-        max_energy_residual_ratio: book.max_ratio,
-        max_energy_gain_ratio: book.max_gain_ratio,
+        energy: book.summary,
     };
     (out, metrics, w)
 }

@@ -7,7 +7,7 @@ use super::generate::{BedError, generate_bed};
 use super::observe::{Obs, Phase, Sample};
 use super::snapshot::{Cursor, ShotStart, Snapshot, SnapshotError};
 use super::study::{self, stop::StudyEnd, stop::StudyStop};
-use super::world::{Model, World};
+use super::world::{EnergyRaw, Model, World};
 use crate::scenario::params::{Material, Params, Profile};
 
 /// Why a phase ended.
@@ -48,105 +48,294 @@ pub struct PhaseOutcome {
     pub steps: u64,
     /// Human-readable detail (which body escaped, which guard fired).
     pub detail: String,
-    /// Largest |energy residual| seen in the phase [J], and as a fraction
-    /// of the energy in play (see [`EnergyBook`]).
+    /// Which runtime guard stopped the phase (`reason` = unstable).
     #[serde(default)]
-    pub max_energy_residual: f64,
+    pub cause: Option<Instability>,
+    /// The phase's energy book: what was available, made, dissipated.
     #[serde(default)]
-    pub max_energy_residual_ratio: f64,
-    /// Largest rise of the mechanical energy above its start, as a
-    /// fraction of the energy in play (see [`EnergyBook`]).
-    #[serde(default)]
-    pub max_energy_gain_ratio: f64,
+    pub energy: EnergySummary,
 }
 
-/// The energy balance of a phase: the residual of every observed state
-/// against the first (kinetic + potential + elastic + dissipated − the
-/// same at the start), and the energy in play it is measured against: the
-/// largest kinetic + elastic energy seen plus the largest change of
-/// potential energy seen (what physically moved, independent of how the
-/// dissipation is counted; the ratio can exceed 1 when the count is off).
+/// Which runtime guard stopped a phase as unstable.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Instability {
+    /// A non-finite state.
+    NonFinite,
+    /// An overlap above `stop.max_overlap_ratio`.
+    Overlap,
+    /// The mechanical energy rose above its start by more than
+    /// `stop.max_energy_gain` of the available energy.
+    EnergyGain,
+    /// More than `stop.max_dissipation` times the available energy was
+    /// dissipated: energy was made, then damped.
+    Dissipation,
+    /// The energy residual (energy made, net of what was dissipated)
+    /// exceeded `stop.max_energy_residual` of the available energy.
+    Residual,
+    /// The pair dashpots, counted from their power at the velocity they
+    /// see, took more than `stop.max_dissipation` times the available
+    /// energy: that velocity chatters from step to step (the step resolves
+    /// no contact; past a scheme's limit a resting bed does this, bounded,
+    /// without making much energy).
+    Chatter,
+}
+
+impl Instability {
+    /// The guards that see energy made by the integration (the others see
+    /// a state that has already blown up).
+    pub fn made_energy(self) -> bool {
+        matches!(
+            self,
+            Instability::EnergyGain | Instability::Dissipation | Instability::Residual
+        )
+    }
+}
+
+/// A phase's energy balance as stored (`meta.json`, per phase): each
+/// quantity in J and as a fraction of the energy available to the phase.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EnergySummary {
+    /// What physics could supply the phase [J] (see [`EnergyBook`]).
+    pub available_j: f64,
+    /// Largest rise of the mechanical energy above its start (less what a
+    /// driven boundary fed in) [J], and over the available energy: energy
+    /// the integration made.
+    pub max_gain_j: f64,
+    pub max_gain_ratio: f64,
+    /// Energy dissipated by the end of the phase [J], and over the
+    /// available energy.
+    pub dissipated_j: f64,
+    pub dissipated_ratio: f64,
+    /// The dissipation by source [J]: the pair contacts' dashpots (and
+    /// clamp), counted from their power; the pair contacts' friction (the
+    /// pairs' share of the work, less the dashpots'); the walls (their
+    /// work: negative when they feed energy in, as under `study-code`).
+    pub dashpot_j: f64,
+    pub friction_j: f64,
+    pub walls_j: f64,
+    /// Largest |energy residual| [J] and over the available energy: the
+    /// integrator's error (see `World::observe_energy`).
+    pub max_residual_j: f64,
+    pub max_residual_ratio: f64,
+}
+
+/// The energy balance of a phase, measured against a yardstick that the
+/// error it measures cannot inflate: the energy *available* to the phase,
+/// what physics could supply it — its kinetic and elastic energy at the
+/// start, the largest drop of potential energy the walls let its bodies
+/// reach from where they start (`World::potential_drop_bound`; where no
+/// wall bounds the drop, the largest drop seen so far) and, where a
+/// boundary is driven (the study's walls, whose flipped dashpot feeds
+/// energy in), the largest energy it has fed in. Never energy the bodies
+/// were seen to have later.
 ///
-/// The residual is the run's a-posteriori error measure; it holds the
-/// integration error and the error of the dissipation's quadrature (the
-/// dashpot's and friction's power, counted at the velocity the forces see).
-/// The second quantity, the *gain*, is by how much the mechanical energy
-/// (kinetic + potential + elastic) has risen above its start: dissipation
-/// only ever lowers it, so a gain is energy the integration has made from
-/// nothing, whatever the dissipation's quadrature. A blow-up drives it up.
+/// Of every observed state it measures: the *residual* (kinetic +
+/// potential + elastic + dissipated − the same at the start, with the
+/// dissipation counted from the contacts' work: the integrator's error);
+/// the *gain*, the rise of the mechanical energy (kinetic + potential +
+/// elastic) above its start, less what a driven boundary fed in —
+/// dissipation only lowers it, so a gain is energy the integration made —
+/// and the dissipation itself, which cannot exceed the available energy by
+/// more than the residual unless energy was made and then damped.
 #[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize)]
 pub struct EnergyBook {
+    /// Mechanical energy (kinetic + potential + elastic) at the start.
     e0: f64,
+    ke0: f64,
+    el0: f64,
+    el_walls0: f64,
     pe0: f64,
-    max_ke_el: f64,
-    max_dpe: f64,
-    /// Largest |residual| [J] and as a fraction of the energy in play.
-    pub max_abs: f64,
-    pub max_ratio: f64,
-    /// Largest gain as a fraction of the energy in play.
-    pub max_gain_ratio: f64,
+    /// The potential drop the walls allow from the start (`None`:
+    /// unbounded, then the largest drop seen stands in).
+    drop_bound: Option<f64>,
+    max_drop_seen: f64,
+    /// The walls are driven (they may feed energy in): their net feed is a
+    /// source of its own.
+    driven_walls: bool,
+    max_feed: f64,
+    /// The last state's numbers, and the largest residual and gain seen.
+    pub summary: EnergySummary,
 }
 
 /// What [`EnergyBook::note`] measured of one state.
 #[derive(Debug, Clone, Copy)]
 pub struct EnergyNote {
-    /// |residual| / energy in play.
+    pub available: f64,
+    /// residual / available (positive: energy made).
     pub residual_ratio: f64,
-    /// (mechanical energy − its start) / energy in play (≤ 0 unless energy
-    /// was made).
+    /// gain / available (≤ 0 unless energy was made).
     pub gain_ratio: f64,
+    /// dissipated / available.
+    pub dissipated_ratio: f64,
+    /// The pair dashpots' count / available.
+    pub dashpot_ratio: f64,
 }
 
 impl EnergyBook {
-    pub fn new(first: &Obs) -> Self {
+    /// The book of a phase that starts in the state `first` (with its raw
+    /// sums `raw`), whose bodies can drop by at most `drop_bound` (see
+    /// [`World::potential_drop_bound`]); `driven_walls` when the walls may
+    /// feed energy in.
+    pub fn new(first: &Obs, raw: &EnergyRaw, drop_bound: Option<f64>, driven_walls: bool) -> Self {
         EnergyBook {
-            e0: first.total_energy(),
+            e0: first.kinetic_energy + first.potential_energy + first.elastic_energy,
+            ke0: first.kinetic_energy,
+            el0: first.elastic_energy,
+            el_walls0: raw.elastic_walls,
             pe0: first.potential_energy,
-            max_ke_el: 0.0,
-            max_dpe: 0.0,
-            max_abs: 0.0,
-            max_ratio: 0.0,
-            max_gain_ratio: 0.0,
+            drop_bound,
+            max_drop_seen: 0.0,
+            driven_walls,
+            max_feed: 0.0,
+            summary: EnergySummary::default(),
         }
     }
-    /// Set `o.energy_residual` and measure it.
-    pub fn note(&mut self, o: &mut Obs) -> EnergyNote {
-        o.energy_residual = o.total_energy() - self.e0;
-        self.max_ke_el = self.max_ke_el.max(o.kinetic_energy + o.elastic_energy);
-        self.max_dpe = self.max_dpe.max((o.potential_energy - self.pe0).abs());
-        let scale = self.max_ke_el + self.max_dpe;
-        let of = |x: f64| if x == 0.0 { 0.0 } else { x / scale };
-        let r = o.energy_residual.abs();
-        let n = EnergyNote {
-            residual_ratio: of(r),
-            gain_ratio: of(o.energy_residual - o.dissipated_energy),
+
+    /// The book of a world at the start of a phase (its first state).
+    pub fn start(w: &World, first: &Obs, raw: &EnergyRaw) -> Self {
+        EnergyBook::new(
+            first,
+            raw,
+            w.potential_drop_bound(),
+            w.model.profile == Profile::StudyCode,
+        )
+    }
+
+    /// Open the book of a phase on the current state of `w` (`surface`
+    /// for the ball's depth): the book, and the first state's observables
+    /// with their (zero) dissipation and residual.
+    pub fn open(w: &World, surface: Option<f64>) -> (Self, Obs) {
+        let (mut first, raw) = w.observe_energy(surface);
+        let mut book = EnergyBook::start(w, &first, &raw);
+        book.note(&mut first, &raw);
+        (book, first)
+    }
+
+    /// The observables of the current state of `w` with their dissipation
+    /// and residual, measured.
+    pub fn read(&mut self, w: &World, surface: Option<f64>) -> (Obs, EnergyNote) {
+        let (mut o, raw) = w.observe_energy(surface);
+        let n = self.note(&mut o, &raw);
+        (o, n)
+    }
+
+    /// The energy available so far [J].
+    pub fn available(&self) -> f64 {
+        self.ke0 + self.el0 + self.drop_bound.unwrap_or(self.max_drop_seen) + self.max_feed
+    }
+
+    /// Set `o.dissipated_energy` and `o.energy_residual` from the raw sums
+    /// of the same state, and measure them.
+    pub fn note(&mut self, o: &mut Obs, raw: &EnergyRaw) -> EnergyNote {
+        let (diss, walls) = if raw.dissipates {
+            (
+                -raw.work - (o.elastic_energy - self.el0),
+                -raw.wall_work - (raw.elastic_walls - self.el_walls0),
+            )
+        } else {
+            (0.0, 0.0)
         };
-        self.max_abs = self.max_abs.max(r);
-        self.max_ratio = self.max_ratio.max(n.residual_ratio);
-        self.max_gain_ratio = self.max_gain_ratio.max(n.gain_ratio);
+        o.dissipated_energy = diss;
+        let mech = o.kinetic_energy + o.potential_energy + o.elastic_energy;
+        o.energy_residual = mech + diss - self.e0;
+        self.max_drop_seen = self.max_drop_seen.max(self.pe0 - o.potential_energy);
+        let feed = if self.driven_walls { -walls } else { 0.0 };
+        self.max_feed = self.max_feed.max(feed);
+        let available = self.available();
+        let gain = mech - self.e0 - feed;
+        // A yardstick of zero (nothing to move) makes any change infinite.
+        let of = |x: f64| if x == 0.0 { 0.0 } else { x / available };
+        let n = EnergyNote {
+            available,
+            residual_ratio: of(o.energy_residual),
+            gain_ratio: of(gain),
+            dissipated_ratio: of(diss),
+            dashpot_ratio: of(raw.dashpot),
+        };
+        // The stored summary keeps finite states only (a blown-up state is
+        // reported by the guards, never stored).
+        let s = &mut self.summary;
+        let r = o.energy_residual.abs();
+        if ![available, gain, diss, walls, raw.dashpot, r]
+            .iter()
+            .all(|x| x.is_finite())
+        {
+            return n;
+        }
+        s.available_j = available;
+        s.max_gain_j = s.max_gain_j.max(gain);
+        s.max_gain_ratio = of(s.max_gain_j);
+        s.dissipated_j = diss;
+        s.dissipated_ratio = n.dissipated_ratio;
+        s.dashpot_j = raw.dashpot;
+        s.walls_j = walls;
+        s.friction_j = diss - walls - raw.dashpot;
+        s.max_residual_j = s.max_residual_j.max(r);
+        s.max_residual_ratio = of(s.max_residual_j);
         n
     }
 }
 
-/// The energy guards of `p.stop` on one measured state: the reason to stop
-/// the run as unstable, if any.
-fn energy_guard(p: &Params, n: &EnergyNote, o: &Obs) -> Option<String> {
-    if let Some(gain) = p.stop.max_energy_gain
-        && (n.gain_ratio.is_nan() || n.gain_ratio > gain)
-    {
-        return Some(format!(
-            "the mechanical energy rose by {:.3} of the energy in play above its start (stop.max_energy_gain = {gain}): energy made by the integration",
-            n.gain_ratio
-        ));
-    }
-    let tol = p.stop.max_energy_residual;
-    if n.residual_ratio.is_nan() || n.residual_ratio > tol {
-        return Some(format!(
-            "energy residual {:.3e} J, {:.3} of the energy in play (stop.max_energy_residual = {tol})",
-            o.energy_residual, n.residual_ratio
-        ));
-    }
-    None
+/// The energy guards of `p.stop` on one measured state (`book` has noted
+/// it): the guard that fires and why, if any. Every reason ends with the
+/// largest gain the phase has made.
+fn energy_guard(
+    p: &Params,
+    n: &EnergyNote,
+    o: &Obs,
+    book: &EnergyBook,
+) -> Option<(Instability, String)> {
+    let st = &p.stop;
+    let avail = n.available;
+    let (cause, why) = if st.max_energy_gain.exceeded(n.gain_ratio) {
+        (
+            Instability::EnergyGain,
+            format!(
+                "the mechanical energy rose {:.4e} J above its start, {:.3} of the {avail:.4e} J available (stop.max_energy_gain = {}): energy made by the integration",
+                n.gain_ratio * avail,
+                n.gain_ratio,
+                st.max_energy_gain
+            ),
+        )
+    } else if st.max_dissipation.exceeded(n.dissipated_ratio) {
+        (
+            Instability::Dissipation,
+            format!(
+                "{:.4e} J dissipated, {:.3} times the {avail:.4e} J available (stop.max_dissipation = {}): energy made by the integration, then damped",
+                o.dissipated_energy, n.dissipated_ratio, st.max_dissipation
+            ),
+        )
+    } else if st.max_dissipation.exceeded(n.dashpot_ratio) {
+        (
+            Instability::Chatter,
+            format!(
+                "the pair dashpots, counted from their power, took {:.4e} J, {:.3} times the {avail:.4e} J available, while the contacts' work dissipated {:.4e} J (stop.max_dissipation = {}): the velocity they see chatters from step to step, a step past the contacts' stability limit",
+                n.dashpot_ratio * avail,
+                n.dashpot_ratio,
+                o.dissipated_energy,
+                st.max_dissipation
+            ),
+        )
+    } else if st.max_energy_residual.exceeded(n.residual_ratio) {
+        (
+            Instability::Residual,
+            format!(
+                "energy residual {:.4e} J, {:.3} of the {avail:.4e} J available (stop.max_energy_residual = {}): energy made by the integration",
+                o.energy_residual, n.residual_ratio, st.max_energy_residual
+            ),
+        )
+    } else {
+        return None;
+    };
+    let s = &book.summary;
+    Some((
+        cause,
+        format!(
+            "{why}; largest gain of the phase {:.4e} J, {:.3} of the available",
+            s.max_gain_j, s.max_gain_ratio
+        ),
+    ))
 }
 
 /// The outcome of a whole run.
@@ -279,9 +468,7 @@ fn run_phase(
             (c.book, c.ke_prev)
         }
         None => {
-            let mut first = w.observe(surface);
-            let mut book = EnergyBook::new(&first);
-            book.note(&mut first);
+            let (book, first) = EnergyBook::open(w, surface);
             sink.sample(&Sample { phase, obs: first });
             if frame_every.is_some() {
                 sink.frame(phase, w);
@@ -300,31 +487,61 @@ fn run_phase(
         time: w.time,
         steps: w.counters.steps,
         detail,
-        max_energy_residual: book.max_abs,
-        max_energy_residual_ratio: book.max_ratio,
-        max_energy_gain_ratio: book.max_gain_ratio,
+        cause: None,
+        energy: book.summary,
+    };
+    let unstable =
+        |w: &World, book: &EnergyBook, (cause, detail): (Instability, String)| PhaseOutcome {
+            cause: Some(cause),
+            ..end(w, book, StopReason::Unstable, detail)
+        };
+    // The runtime guards on the current state, which every other verdict
+    // waits for: a non-finite state, an overlap too deep, energy made. A
+    // phase that made energy ends unstable whatever else happened after
+    // (a body thrown out of the box by it has not escaped).
+    let guards = |book: &mut EnergyBook, o: &mut Obs, raw: &EnergyRaw| {
+        if !o.kinetic_energy.is_finite() {
+            return Some((Instability::NonFinite, "non-finite kinetic energy".into()));
+        }
+        if o.max_overlap_ratio > p.stop.max_overlap_ratio {
+            return Some((
+                Instability::Overlap,
+                format!(
+                    "overlap reached {:.3} of a diameter (stop.max_overlap_ratio = {})",
+                    o.max_overlap_ratio, p.stop.max_overlap_ratio
+                ),
+            ));
+        }
+        let note = book.note(o, raw);
+        if !o.energy_residual.is_finite() {
+            return Some((Instability::NonFinite, "non-finite energy".into()));
+        }
+        energy_guard(p, &note, o, book)
     };
     loop {
         w.step();
         let s = w.counters.steps;
         if s.is_multiple_of(sample_every) {
             // Runtime guards: a blowing-up state is flagged, never stored.
-            let mut o = w.observe(surface);
+            let (mut o, raw) = w.observe_energy(surface);
             if !o.kinetic_energy.is_finite() {
-                return end(
+                return unstable(
                     w,
                     &book,
-                    StopReason::Unstable,
-                    "non-finite kinetic energy".into(),
+                    (Instability::NonFinite, "non-finite kinetic energy".into()),
                 );
             }
-            let note = book.note(&mut o);
+            let note = book.note(&mut o, &raw);
             if !o.energy_residual.is_finite() {
-                return end(w, &book, StopReason::Unstable, "non-finite energy".into());
+                return unstable(
+                    w,
+                    &book,
+                    (Instability::NonFinite, "non-finite energy".into()),
+                );
             }
             sink.sample(&Sample { phase, obs: o });
-            if let Some(why) = energy_guard(p, &note, &o) {
-                return end(w, &book, StopReason::Unstable, why);
+            if let Some(why) = energy_guard(p, &note, &o, &book) {
+                return unstable(w, &book, why);
             }
         }
         if frame_every.is_some_and(|f| s.is_multiple_of(f)) {
@@ -334,6 +551,11 @@ fn run_phase(
             let ke = study::kinetic_energy(w);
             let out = w.escaped(p.container.escape_height);
             if let Some(why) = r.check(w.time, dt, ke, out.is_some()) {
+                // The study's verdict stands only on a state the guards pass.
+                let (mut o, raw) = w.observe_energy(surface);
+                if let Some(g) = guards(&mut book, &mut o, &raw) {
+                    return unstable(w, &book, g);
+                }
                 let (reason, detail) = match why {
                     StudyEnd::TimeLimit => (
                         StopReason::TimeLimit,
@@ -360,30 +582,10 @@ fn run_phase(
         let at_end = s >= max_steps;
         if s.is_multiple_of(rules.window) || at_end {
             sink.progress(phase, w.time);
-            let mut o = w.observe(surface);
+            let (mut o, raw) = w.observe_energy(surface);
             let ke = o.kinetic_energy;
-            if !ke.is_finite() {
-                return end(
-                    w,
-                    &book,
-                    StopReason::Unstable,
-                    "non-finite kinetic energy".into(),
-                );
-            }
-            if o.max_overlap_ratio > p.stop.max_overlap_ratio {
-                return end(
-                    w,
-                    &book,
-                    StopReason::Unstable,
-                    format!(
-                        "overlap reached {:.3} of a diameter (stop.max_overlap_ratio = {})",
-                        o.max_overlap_ratio, p.stop.max_overlap_ratio
-                    ),
-                );
-            }
-            let note = book.note(&mut o);
-            if let Some(why) = energy_guard(p, &note, &o) {
-                return end(w, &book, StopReason::Unstable, why);
+            if let Some(g) = guards(&mut book, &mut o, &raw) {
+                return unstable(w, &book, g);
             }
             // Under study-code its rules ran above, every step.
             if rules.study.is_none() {

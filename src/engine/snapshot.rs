@@ -8,7 +8,9 @@
 //!   its force-evaluation copy, acceleration, the integrator's history
 //!   (each [`Scheme`](super::integrate::Scheme) declares how many vectors
 //!   per body: Beeman's a_prev, Gear's higher derivatives, their spin
-//!   history), angular velocity and acceleration, dissipated energy;
+//!   history), angular velocity and acceleration, the energy book's
+//!   per-body sums (the contacts' work, the walls' work and last force and
+//!   torque, the dashpots' count, the study's last displacement);
 //! - the tangential springs of every listed pair, of every bead and wall,
 //!   of every large body with every bead and with the walls;
 //! - the neighbour list as the positions it was built from (`x_ref`): the
@@ -22,8 +24,10 @@
 //!   the phase's stop-rule window (the kinetic energy at the last check) and
 //!   energy book.
 //!
-//! Scratch buffers (pair forces, chunk plans) are written before they are
-//! read in every step and are not saved. A snapshot is plain data with
+//! The pair and candidate force slots are saved too: the energy book reads
+//! each slot's force of the last step before the step overwrites it (a
+//! contact that began or ended). Scratch buffers (torque slots, chunk
+//! plans) are written before they are read in every step and are not saved. A snapshot is plain data with
 //! serde derives: the caller chooses the encoding and where it goes (the
 //! engine knows no files).
 
@@ -147,7 +151,18 @@ pub struct BodiesState {
     pub wp: Vec<P3>,
     pub alpha: Vec<P3>,
     pub spin_hist: Vec<P3>,
-    pub dissipated: Vec<f64>,
+    #[serde(default)]
+    pub work: Vec<f64>,
+    #[serde(default)]
+    pub dashpot: Vec<f64>,
+    #[serde(default)]
+    pub wall_work: Vec<f64>,
+    #[serde(default)]
+    pub wall_f: Vec<P3>,
+    #[serde(default)]
+    pub wall_t: Vec<P3>,
+    #[serde(default)]
+    pub last_step: Vec<P3>,
 }
 
 impl BodiesState {
@@ -166,7 +181,12 @@ impl BodiesState {
             wp: p3s(&b.wp),
             alpha: p3s(&b.alpha),
             spin_hist: p3s(&b.spin_hist),
-            dissipated: b.dissipated.clone(),
+            work: b.work.clone(),
+            dashpot: b.dashpot.clone(),
+            wall_work: b.wall_work.clone(),
+            wall_f: p3s(&b.wall_f),
+            wall_t: p3s(&b.wall_t),
+            last_step: p3s(&b.last_step),
         }
     }
 
@@ -217,12 +237,12 @@ impl BodiesState {
         put(&mut b.wp, v3s(&self.wp), what, "wp")?;
         put(&mut b.alpha, v3s(&self.alpha), what, "alpha")?;
         put(&mut b.spin_hist, v3s(&self.spin_hist), what, "spin_hist")?;
-        put(
-            &mut b.dissipated,
-            self.dissipated.clone(),
-            what,
-            "dissipated",
-        )?;
+        put(&mut b.work, self.work.clone(), what, "work")?;
+        put(&mut b.dashpot, self.dashpot.clone(), what, "dashpot")?;
+        put(&mut b.wall_work, self.wall_work.clone(), what, "wall_work")?;
+        put(&mut b.wall_f, v3s(&self.wall_f), what, "wall_f")?;
+        put(&mut b.wall_t, v3s(&self.wall_t), what, "wall_t")?;
+        put(&mut b.last_step, v3s(&self.last_step), what, "last_step")?;
         Ok(())
     }
 }
@@ -248,6 +268,11 @@ pub struct WorldState {
     pub cand: Vec<u32>,
     pub cand_start: Vec<usize>,
     pub cand_ref: Vec<P3>,
+    /// The last step's pair and candidate forces, slot by slot.
+    #[serde(default)]
+    pub fpair: Vec<P3>,
+    #[serde(default)]
+    pub cand_f: Vec<P3>,
 }
 
 /// A snapshot that does not fit the scene it is restored into.
@@ -282,6 +307,8 @@ impl World {
             cand: self.cand.clone(),
             cand_start: self.cand_start.clone(),
             cand_ref: p3s(&self.cand_ref),
+            fpair: p3s(&self.fpair),
+            cand_f: p3s(&self.cand_f),
         }
     }
 
@@ -331,6 +358,8 @@ impl World {
         check("cand_ref", s.cand_ref.len(), w.cand_ref.len())?;
         let nc = s.cand_start.last().copied().unwrap_or(0);
         check("cand", s.cand.len(), nc)?;
+        check("fpair", s.fpair.len(), np)?;
+        check("cand_f", s.cand_f.len(), nc)?;
         if s.cand.iter().any(|&j| j as usize >= n) || s.cand_start.windows(2).any(|p| p[0] > p[1]) {
             return Err(SnapshotError("candidate lists out of range".into()));
         }
@@ -346,11 +375,12 @@ impl World {
         w.cand = s.cand.clone();
         w.cand_start = s.cand_start.clone();
         w.cand_ref = v3s(&s.cand_ref);
-        w.cand_f.resize(nc, V3::zeros());
+        w.cand_f = v3s(&s.cand_f);
+        w.fpair = v3s(&s.fpair);
         if w.needs.rotation {
             w.cand_t.resize(nc, V3::zeros());
         }
-        if w.needs.dissipation {
+        if w.needs.damped {
             w.cand_p.resize(nc, 0.0);
         }
         w.time = s.time;

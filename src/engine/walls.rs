@@ -2,7 +2,7 @@
 //! (m_eff = m), normals pointing into the box.
 
 use super::V3;
-use super::contact::{Normal, PairCoef, Tangential, contact};
+use super::contact::{Normal, PairCoef, Tangential, contact_parts};
 
 /// The box walls present in the scene.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -53,8 +53,9 @@ impl Walls {
 }
 
 /// Contacts of one body with the box walls (SPEC §2). Returns (force,
-/// torque, dissipated power). `shear` is the body's history, one slot per
-/// plane (unused unless the tangential model keeps history).
+/// torque). `shear` is the body's history, one slot per plane (unused
+/// unless the tangential model keeps history). What the walls dissipate is
+/// counted from their work (`World::energy_raw`), not from a power here.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub fn wall_forces<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bool>(
@@ -66,10 +67,9 @@ pub fn wall_forces<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bool
     r: f64,
     shear: &mut [V3; 5],
     dt: f64,
-) -> (V3, V3, f64) {
+) -> (V3, V3) {
     let mut f = V3::zeros();
     let mut t = V3::zeros();
-    let mut p = 0.0;
     // Most bodies touch no wall: one cheap test before the plane loop.
     let near = walls
         .side
@@ -79,7 +79,7 @@ pub fn wall_forces<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bool
         if T::HISTORY {
             *shear = [V3::zeros(); 5];
         }
-        return (f, t, p);
+        return (f, t);
     }
     for &(slot, axis, pos, sign) in walls.planes() {
         let xi = r - sign * (x[axis] - pos);
@@ -95,12 +95,11 @@ pub fn wall_forces<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bool
         if T::ROTATION {
             vc -= (w * r).cross(&n);
         }
-        let (fk, tq, pk) = contact::<N, T, DAMP, CLAMP>(c, xi, &n, &vc, &mut shear[slot], dt);
-        f += fk;
-        p += pk;
+        let k = contact_parts::<N, T, DAMP, CLAMP>(c, xi, &n, &vc, &mut shear[slot], dt);
+        f += k.force;
         if T::ROTATION {
-            t -= tq * r;
+            t -= k.torque * r;
         }
     }
-    (f, t, p)
+    (f, t)
 }

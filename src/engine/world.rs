@@ -38,7 +38,8 @@ pub struct Model {
     pub normal: NormalKind,
     pub tangential: TangentialKind,
     pub clamp: bool,
-    /// Some pair has γ > 0 (otherwise the damping term is compiled out).
+    /// Some pair the scene can have has γ ≠ 0 (otherwise the damping term
+    /// is compiled out).
     pub damped: bool,
     pub scheme: SchemeKind,
     pub dt: f64,
@@ -68,6 +69,10 @@ impl Model {
             p.ball.bead_pair(),
             p.ball.wall_pair(),
         ];
+        // The pairs the scene can have: a pair that cannot occur does not
+        // switch the dashpot on.
+        let walls_any = p.container.walls || p.container.floor;
+        let ball = p.ball.enabled || p.bodies.iter().any(|b| b.material == Material::Ball);
         let (ball_bead, bead_ball) = match p.profile {
             Profile::Default => (pairs[2].into(), pairs[2].into()),
             Profile::StudyCode => super::study::ball_bead_sides(p),
@@ -77,7 +82,10 @@ impl Model {
             normal: p.contact.normal,
             tangential: p.contact.tangential,
             clamp: p.contact.clamp,
-            damped: pairs.iter().any(|c| c.gamma != 0.0),
+            damped: pairs
+                .iter()
+                .zip([true, walls_any, ball, ball && walls_any])
+                .any(|(c, present)| present && c.gamma != 0.0),
             scheme: p.integrator.scheme,
             dt: p.integrator.dt,
             gravity: (g != V3::zeros()).then_some(g),
@@ -106,16 +114,20 @@ impl Model {
 
     /// What the chosen sub-models need stored.
     pub fn needs(&self) -> Needs {
+        let walls = self.walls.any();
         if self.profile == Profile::StudyCode {
-            return super::study::NEEDS;
+            return Needs {
+                walls,
+                ..super::study::NEEDS
+            };
         }
         macro_rules! of_s {
             ($t:ty) => {
                 match self.scheme {
-                    SchemeKind::Beeman => Needs::of::<$t, Beeman>(self.damped),
-                    SchemeKind::Verlet => Needs::of::<$t, Verlet>(self.damped),
-                    SchemeKind::Euler => Needs::of::<$t, SymplecticEuler>(self.damped),
-                    SchemeKind::Gear => Needs::of::<$t, Gear>(self.damped),
+                    SchemeKind::Beeman => Needs::of::<$t, Beeman>(self.damped, walls),
+                    SchemeKind::Verlet => Needs::of::<$t, Verlet>(self.damped, walls),
+                    SchemeKind::Euler => Needs::of::<$t, SymplecticEuler>(self.damped, walls),
+                    SchemeKind::Gear => Needs::of::<$t, Gear>(self.damped, walls),
                 }
             };
         }
@@ -139,21 +151,32 @@ pub struct Needs {
     pub history: bool,
     /// Angular velocities and torques (`Tangential::ROTATION`).
     pub rotation: bool,
-    /// Some contact dissipates (a dashpot, or `Tangential::DISSIPATES`).
+    /// Some contact dissipates (a dashpot, or `Tangential::DISSIPATES`):
+    /// the energy book counts the contacts' work.
     pub dissipation: bool,
+    /// Some pair has a dashpot: its count of its own.
+    pub damped: bool,
+    /// The scene has walls (their work is counted apart when dissipating).
+    pub walls: bool,
     /// Integrator history per body (`Scheme::HIST`, `Scheme::SPIN_HIST`).
     pub hist: usize,
     pub spin_hist: usize,
+    /// The scheme overwrites the position the work needs before the work
+    /// is counted: keep the last step's displacement (the study's scheme).
+    pub last_step: bool,
 }
 
 impl Needs {
-    pub fn of<T: Tangential, S: Scheme>(damped: bool) -> Self {
+    pub fn of<T: Tangential, S: Scheme>(damped: bool, walls: bool) -> Self {
         Needs {
             history: T::HISTORY,
             rotation: T::ROTATION,
             dissipation: damped || T::DISSIPATES,
+            damped,
+            walls,
             hist: S::HIST,
             spin_hist: if T::ROTATION { S::SPIN_HIST } else { 0 },
+            last_step: false,
         }
     }
     fn layout(&self) -> Layout {
@@ -162,6 +185,9 @@ impl Needs {
             hist: self.hist,
             spin_hist: self.spin_hist,
             dissipation: self.dissipation,
+            damped: self.damped,
+            walls: self.walls,
+            last_step: self.last_step,
         }
     }
 }
@@ -176,6 +202,22 @@ pub fn simd_available() -> bool {
     {
         false
     }
+}
+
+/// The energy book's raw sums over every body, in index order (see
+/// [`World::observe_energy`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct EnergyRaw {
+    /// The scene dissipates (otherwise nothing below is counted).
+    pub dissipates: bool,
+    /// Work of every contact force on the bodies since the world was made [J].
+    pub work: f64,
+    /// The walls' share of it [J].
+    pub wall_work: f64,
+    /// The pair dashpots' (and clamp's) count from their power [J].
+    pub dashpot: f64,
+    /// The walls' share of the elastic energy [J].
+    pub elastic_walls: f64,
 }
 
 /// Step counters, and the time spent in each stage of a step when
@@ -240,6 +282,8 @@ pub struct World {
     pub(super) large_shear: Vec<V3>,
     pub(super) large_f: Vec<V3>,
     pub(super) large_t: Vec<V3>,
+    /// Each large body's wall force and torque of the current step.
+    pub(super) large_wall: Vec<(V3, V3)>,
     /// Chunks of the two parallel passes, balanced by the pairs each bead
     /// handles; re-planned when the lists or the thread count change. They
     /// change the schedule only, never a result.
@@ -303,6 +347,7 @@ impl World {
             large_shear: vec![V3::zeros(); sized(hist, n * nl_)],
             large_f: vec![V3::zeros(); nl_],
             large_t: vec![V3::zeros(); nl_],
+            large_wall: vec![(V3::zeros(), V3::zeros()); nl_],
             sched: Schedule::default(),
         }
     }
@@ -388,7 +433,10 @@ impl World {
         &mut self,
         init: bool,
     ) {
-        debug_assert_eq!(self.needs, Needs::of::<T, S>(self.model.damped));
+        debug_assert_eq!(
+            self.needs,
+            Needs::of::<T, S>(self.model.damped, self.model.walls.any())
+        );
         let half_skin2 = 0.25 * self.model.skin * self.model.skin;
         if !init {
             // The previous step predicted x(t + dt) into `xn`.
@@ -408,6 +456,9 @@ impl World {
             };
             self.nl.build(&self.beads.x, &self.beads.radius, hist);
             let np = self.nl.pairs();
+            // Zeroed: a slot's value from before the rebuild belongs to
+            // another pair (the energy book reads the last step's force).
+            self.fpair.clear();
             self.fpair.resize(np, V3::zeros());
             if T::ROTATION {
                 self.tpair.resize(np, V3::zeros());
@@ -470,20 +521,50 @@ impl World {
     /// Observables of the current state (SPEC §5), computed serially in a
     /// fixed order. `surface` is the bed surface height for the ball depth.
     /// The elastic energy holds the normal springs and, for models with
-    /// history, the tangential springs ½ k_t |s|²; the dissipated energy is
-    /// what the dashpots and friction have taken since the world was made.
+    /// history, the tangential springs ½ k_t |s|². The dissipated energy
+    /// and the residual are the energy book's (`run::EnergyBook::note`,
+    /// from [`World::observe_energy`]); here they are zero.
     pub fn observe(&self, surface: Option<f64>) -> Obs {
+        self.observe_energy(surface).0
+    }
+
+    /// [`World::observe`] and what the energy book needs besides: the
+    /// contacts' work on every body since the world was made, the walls'
+    /// alone, the pair dashpots' count, and the walls' share of the elastic
+    /// energy.
+    ///
+    /// Why the work: the dissipated energy is what the contact forces took
+    /// from the bodies less what their springs hold, D = −W − ΔE_el, with W
+    /// summed per body and step by the trapezoidal rule on the displacement
+    /// (and mean spin) the scheme took. For velocity Verlet that W is the
+    /// scheme's own: Δ(½ m v²) = W + Δ(dt² |F|² / 8m) exactly, so the
+    /// paper's sign friction, whose direction flips with the predicted
+    /// velocity in a resting contact, is charged what it really did, not
+    /// k_t ξ |v_t| at a velocity that chatters. The trapezoid is exact for
+    /// a linear spring in touch over the whole step; where a contact began
+    /// or ended within the step it is not, and that error (the springs'
+    /// own, −½ k ξ_then ξ_now, `Normal::quadrature_error`) is taken out of
+    /// W: so D holds the dashpots', clamp's and friction's work alone, and
+    /// the residual ΔKE + ΔPE + ΔE_el + D all of the integrator's error
+    /// (the springs' switching, the bounded term above, the other schemes'
+    /// departures from it). What is left in D of the integration: the
+    /// springs' work as the normal turns within a step, second order.
+    pub fn observe_energy(&self, surface: Option<f64>) -> (Obs, EnergyRaw) {
         let b = &self.beads;
         let mut contacts = 0u64;
         let mut max_ratio = 0.0f64;
         let mut elastic = 0.0;
+        let mut elastic_walls = 0.0;
         let c = &self.model;
+        let energy = |xi: f64, pc: &PairCoef| match c.normal {
+            NormalKind::Hooke => Hooke::energy(pc, xi),
+        };
         let mut note = |xi: f64, d: f64, pc: &PairCoef| {
             contacts += 1;
             max_ratio = max_ratio.max(xi / d);
-            elastic += match c.normal {
-                NormalKind::Hooke => Hooke::energy(pc, xi),
-            };
+            let e = energy(xi, pc);
+            elastic += e;
+            e
         };
         for i in 0..b.len() {
             for k in self.nl.start[i] as usize..self.nl.start.get(i + 1).map_or(0, |&e| e as usize)
@@ -498,7 +579,7 @@ impl World {
             for &(_, axis, pos, sign) in c.walls.planes() {
                 let xi = b.radius[i] - sign * (b.x[i][axis] - pos);
                 if xi > 0.0 {
-                    note(xi, 2.0 * b.radius[i], &c.bead_wall);
+                    elastic_walls += note(xi, 2.0 * b.radius[i], &c.bead_wall);
                 }
             }
         }
@@ -515,7 +596,7 @@ impl World {
             for &(_, axis, pos, sign) in c.walls.planes() {
                 let xi = lg.radius[k] - sign * (lg.x[k][axis] - pos);
                 if xi > 0.0 {
-                    note(xi, 2.0 * lg.radius[k], &c.ball_wall);
+                    elastic_walls += note(xi, 2.0 * lg.radius[k], &c.ball_wall);
                 }
             }
         }
@@ -527,7 +608,9 @@ impl World {
                 .map(|s| spring(c.bead_bead.kt, s))
                 .sum::<f64>();
             for ws in &self.wall_shear {
-                elastic += ws.iter().map(|s| spring(c.bead_wall.kt, s)).sum::<f64>();
+                let e = ws.iter().map(|s| spring(c.bead_wall.kt, s)).sum::<f64>();
+                elastic += e;
+                elastic_walls += e;
             }
             elastic += self
                 .large_shear
@@ -535,7 +618,9 @@ impl World {
                 .map(|s| spring(c.ball_bead.kt, s))
                 .sum::<f64>();
             for ws in &self.large_wall_shear {
-                elastic += ws.iter().map(|s| spring(c.ball_wall.kt, s)).sum::<f64>();
+                let e = ws.iter().map(|s| spring(c.ball_wall.kt, s)).sum::<f64>();
+                elastic += e;
+                elastic_walls += e;
             }
         }
         let mut potential = 0.0;
@@ -552,17 +637,61 @@ impl World {
             z: lg.x[0].z,
             depth: surface.map(|s| s - (lg.x[0].z - lg.radius[0])),
         });
-        Obs {
+        let obs = Obs {
             t: self.time,
             kinetic_energy: b.kinetic_energy() + lg.kinetic_energy(),
             potential_energy: potential,
             elastic_energy: elastic,
-            dissipated_energy: b.dissipated_energy() + lg.dissipated_energy(),
+            dissipated_energy: 0.0,
             energy_residual: 0.0,
             max_overlap_ratio: max_ratio,
             contacts,
             ball,
+        };
+        let raw = EnergyRaw {
+            dissipates: self.needs.dissipation,
+            work: Bodies::total(&b.work) + Bodies::total(&lg.work),
+            wall_work: Bodies::total(&b.wall_work) + Bodies::total(&lg.wall_work),
+            dashpot: Bodies::total(&b.dashpot) + Bodies::total(&lg.dashpot),
+            elastic_walls,
+        };
+        (obs, raw)
+    }
+
+    /// The largest drop of potential energy the bodies can make from where
+    /// they are [J]: each body down to the lowest place the walls leave it
+    /// (resting on the floor, against the side walls gravity points to), a
+    /// body already lower counting zero. `None` when gravity points where
+    /// no wall bounds the drop (no floor, or gravity up: the drop is then
+    /// unbounded); zero without gravity.
+    pub fn potential_drop_bound(&self) -> Option<f64> {
+        let Some(g) = self.model.gravity else {
+            return Some(0.0);
+        };
+        let walls = self.model.walls;
+        let mut drop = 0.0;
+        for b in [&self.beads, &self.large] {
+            for i in 0..b.len() {
+                let (x, r) = (b.x[i], b.radius[i]);
+                let mut d = 0.0;
+                for axis in 0..3 {
+                    let ga = g[axis];
+                    if ga == 0.0 {
+                        continue;
+                    }
+                    // The lowest reachable coordinate along gravity's pull.
+                    let low = match (axis, ga < 0.0) {
+                        (2, true) if walls.floor => r,
+                        (0 | 1, true) => walls.side.map(|_| r)?,
+                        (0 | 1, false) => walls.side.map(|w| w - r)?,
+                        _ => return None,
+                    };
+                    d += b.mass[i] * ga * (low - x[axis]);
+                }
+                drop += d.max(0.0);
+            }
         }
+        Some(drop)
     }
 
     /// Highest bead centre, and highest bead top (centre + radius).

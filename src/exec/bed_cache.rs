@@ -299,9 +299,14 @@ mod tests {
                 time: 0.1 + 0.2,
                 steps: 30000,
                 detail: "d".into(),
-                max_energy_residual: 0.1 + 0.2,
-                max_energy_residual_ratio: 1.0 / 3.0,
-                max_energy_gain_ratio: -0.0,
+                cause: None,
+                energy: engine::run::EnergySummary {
+                    available_j: 0.1 + 0.2,
+                    max_gain_j: -0.0,
+                    max_residual_ratio: 1.0 / 3.0,
+                    friction_j: 1e-300,
+                    ..Default::default()
+                },
             }),
             particle_steps: 123,
             wall_time_s: 0.5,

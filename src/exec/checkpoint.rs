@@ -331,7 +331,7 @@ mod tests {
         );
         let mut w = w;
         w.step();
-        let o = w.observe(None);
+        let (o, raw) = w.observe_energy(None);
         let file = CheckpointFile {
             run_id: "x".into(),
             config: "y".into(),
@@ -341,7 +341,7 @@ mod tests {
                 world: w.snapshot(),
                 cursor: crate::engine::snapshot::Cursor {
                     ke_prev: 1.0,
-                    book: crate::engine::run::EnergyBook::new(&o),
+                    book: crate::engine::run::EnergyBook::start(&w, &o, &raw),
                     study: None,
                 },
                 shot: None,

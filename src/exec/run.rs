@@ -473,9 +473,9 @@ fn run_into(
             meta.collision = outcome.collision;
             meta.drag = drag_metrics(p, &sink.samples, outcome.shot.as_ref(), &prepared.bodies);
             let phases = || outcome.settle.iter().chain(outcome.shot.iter());
-            meta.max_energy_residual = phases().map(|o| o.max_energy_residual).reduce(f64::max);
+            meta.max_energy_residual = phases().map(|o| o.energy.max_residual_j).reduce(f64::max);
             meta.max_energy_residual_ratio = phases()
-                .map(|o| o.max_energy_residual_ratio)
+                .map(|o| o.energy.max_residual_ratio)
                 .reduce(f64::max);
             meta.settled = outcome
                 .settle

@@ -20,6 +20,7 @@ use plotters::prelude::*;
 use super::data::{RunInfo, RunSeries, SweepData};
 use super::figures::{DE, Figure, FigureSink};
 use super::{ReportError, esc};
+use crate::engine::run::Instability;
 use crate::scenario::params::Scheme;
 use crate::store::Status;
 
@@ -505,7 +506,7 @@ fn residual_svg(d: &SweepData) -> Result<Option<String>, DE> {
         chart
             .configure_mesh()
             .x_desc("wall time [s]")
-            .y_desc("largest |residual| / energy in play")
+            .y_desc("largest |residual| / available energy")
             .x_label_formatter(&|v| format!("{v:.0e}"))
             .y_label_formatter(&|v| format!("{v:.0e}"))
             .label_style((FONT, 12))
@@ -528,16 +529,40 @@ fn residual_svg(d: &SweepData) -> Result<Option<String>, DE> {
     Ok(Some(s))
 }
 
-/// The outcome of a run for the stability map.
+/// The outcome of a run for the stability map: a run stopped because it
+/// made energy is told apart from one that blew up (non-finite state,
+/// overlap too deep).
 fn outcome(r: &RunInfo) -> Option<(&'static str, RGBColor)> {
-    match r.meta.as_ref()?.status {
-        Status::Done => Some(("ran", RGBColor(44, 160, 44))),
-        Status::Unstable => Some(("stopped unstable", RGBColor(214, 39, 40))),
-        Status::Refused => Some(("refused at preflight", RGBColor(127, 127, 127))),
-        Status::Escaped => Some(("escaped", RGBColor(255, 127, 14))),
-        Status::TimeLimit => Some(("time limit", RGBColor(148, 103, 189))),
-        Status::Failed => Some(("failed", RGBColor(0, 0, 0))),
-    }
+    let m = r.meta.as_ref()?;
+    Some(match m.status {
+        Status::Done => ("ran", RGBColor(44, 160, 44)),
+        Status::Unstable => {
+            let cause = [&m.settle, &m.shot]
+                .into_iter()
+                .flatten()
+                .find_map(|o| o.cause);
+            match cause {
+                Some(c) if c.made_energy() => ("stopped: made energy", RGBColor(214, 39, 40)),
+                Some(Instability::Chatter) => ("stopped: chattered", RGBColor(227, 119, 194)),
+                _ => ("stopped: blew up", RGBColor(140, 20, 20)),
+            }
+        }
+        Status::Refused => ("refused at preflight", RGBColor(127, 127, 127)),
+        Status::Escaped => ("escaped", RGBColor(255, 127, 14)),
+        Status::TimeLimit => ("time limit", RGBColor(148, 103, 189)),
+        Status::Failed => ("failed", RGBColor(0, 0, 0)),
+    })
+}
+
+/// A run's largest energy gain over its phases, as a fraction of the
+/// available energy.
+fn gain_of(r: &RunInfo) -> Option<f64> {
+    let m = r.meta.as_ref()?;
+    [&m.settle, &m.shot]
+        .into_iter()
+        .flatten()
+        .map(|o| o.energy.max_gain_ratio)
+        .reduce(f64::max)
 }
 
 /// The predicted stability limit of a run's scene [s] (the smallest over
@@ -558,10 +583,10 @@ struct MapPoint {
     what: &'static str,
     color: RGBColor,
     overlap: Option<f64>,
-    residual: Option<f64>,
+    gain: Option<f64>,
 }
 
-/// Stability map, overlaps and residuals against dt / predicted limit.
+/// Stability map, overlaps and energy gains against dt / predicted limit.
 fn stability_svg(d: &SweepData) -> Result<Option<String>, DE> {
     let mut pts: Vec<MapPoint> = Vec::new();
     for (k, r) in d.runs.iter().enumerate() {
@@ -570,14 +595,13 @@ fn stability_svg(d: &SweepData) -> Result<Option<String>, DE> {
         };
         let x = r.params.integrator.dt / lim;
         let ov = d.series.get(&k).and_then(|s| s.max_overlap_all);
-        let res = r.meta.as_ref().and_then(|m| m.max_energy_residual_ratio);
         pts.push(MapPoint {
             x,
             scheme: r.params.integrator.scheme,
             what,
             color: c,
             overlap: ov,
-            residual: res,
+            gain: gain_of(r),
         });
     }
     if pts.len() < 2 {
@@ -685,9 +709,9 @@ fn stability_svg(d: &SweepData) -> Result<Option<String>, DE> {
         )?;
         panel(
             &thirds[2],
-            "energy residual (every run that stepped)",
-            "|residual| / energy in play",
-            &|p| p.residual,
+            "energy made (every run that stepped)",
+            "largest gain / available energy",
+            &|p| p.gain,
         )?;
         root.present()?;
     }
@@ -702,7 +726,7 @@ pub fn render(d: &SweepData) -> Result<(Vec<Figure>, String), ReportError> {
     sink.emit(
         "residual_wall",
         "Error against run time",
-        "Every run's largest energy residual (kinetic + potential + elastic + dissipated − start, over the energy that moved) against its engine wall time (shortest of output.timing_repeats). The residual holds the integration error and the error of the dissipation's quadrature; with the paper's sign friction the latter dominates. Extension.".into(),
+        "Every run's largest energy residual (kinetic + potential + elastic + dissipated − start, over the energy available to the phase: its kinetic and elastic energy at the start and the largest potential drop its bodies can reach) against its engine wall time (shortest of output.timing_repeats). The dissipation is counted from the contacts' work on the stepped trajectory, so the residual is the integrator's error alone, the paper's sign friction included. Extension.".into(),
         residual_svg(d),
         "Error against run time",
     )?;
@@ -711,7 +735,7 @@ pub fn render(d: &SweepData) -> Result<(Vec<Figure>, String), ReportError> {
         sink.emit(
             "stability_map",
             "Stability",
-            "Each run at its dt over the limit `cannonball check` predicted for its scene (the smallest over its contacts, dense-packing factor √2): what happened to it, its largest overlap, and its energy residual. A correct prediction puts every stopped run right of 1 and every run that ran left of it. Extension.".into(),
+            "Each run at its dt over the limit `cannonball check` predicted for its scene (the smallest over its contacts, dense-packing factor √2): what happened to it (stopped because it made energy, stopped because its state blew up, ran, escaped …), its largest overlap, and the largest energy it made (the rise of its mechanical energy above the start, over the available energy). A correct prediction puts every stopped run right of 1 and every run that ran left of it. Extension.".into(),
             stability,
             "Stability",
         )?;

@@ -407,7 +407,7 @@ pub fn render(d: &SweepData, a: &Aggregates, figs: &[Figure], numerics: &str) ->
     // Run table, folded.
     let _ = writeln!(
         h,
-        "<details id=\"runs\"><summary>Runs ({})</summary>\n<table><tr><th>run</th><th>point</th><th>repetition</th><th>seed</th><th>values</th><th>status</th><th>stop reason</th><th>shot stop time [s]</th><th>wall time [s]</th><th>energy residual [J]</th><th>residual / energy in play</th><th>git commit</th></tr>",
+        "<details id=\"runs\"><summary>Runs ({})</summary>\n<table><tr><th>run</th><th>point</th><th>repetition</th><th>seed</th><th>values</th><th>status</th><th>stop reason</th><th>shot stop time [s]</th><th>wall time [s]</th><th>available energy [J]</th><th>largest gain [J] (/ available)</th><th>dissipated [J] (/ available)</th><th>of which dashpots / friction / walls [J]</th><th>largest residual [J] (/ available)</th><th>git commit</th></tr>",
         d.runs.len()
     );
     for &k in &order {
@@ -424,7 +424,7 @@ pub fn render(d: &SweepData, a: &Aggregates, figs: &[Figure], numerics: &str) ->
             .unwrap_or_default();
         let _ = writeln!(
             h,
-            "<tr{}><td><a href=\"runs/{1}/\">{1}</a></td><td>{2}</td><td>{3}</td><td>{4}</td><td>{5}</td><td>{6}</td><td>{7}</td><td>{8}</td><td>{9}</td><td>{10}</td><td>{11}</td><td>{12}</td></tr>",
+            "<tr{}><td><a href=\"runs/{1}/\">{1}</a></td><td>{2}</td><td>{3}</td><td>{4}</td><td>{5}</td><td>{6}</td><td>{7}</td><td>{8}</td><td>{9}</td>{10}<td>{11}</td></tr>",
             if r.done() { "" } else { " class=\"bad\"" },
             esc(&r.run_id),
             r.point,
@@ -435,14 +435,7 @@ pub fn render(d: &SweepData, a: &Aggregates, figs: &[Figure], numerics: &str) ->
             esc(r.shot_reason.as_deref().unwrap_or(&r.stop_reason)),
             fmt_opt(r.shot_time, 4),
             fmt_opt(r.wall_time_s, 1),
-            r.meta
-                .as_ref()
-                .and_then(|m| m.max_energy_residual)
-                .map_or("–".into(), |x| format!("{x:.3e}")),
-            r.meta
-                .as_ref()
-                .and_then(|m| m.max_energy_residual_ratio)
-                .map_or("–".into(), |x| format!("{x:.3e}")),
+            energy_cells(r.meta.as_ref()),
             esc(&git)
         );
     }
@@ -452,4 +445,42 @@ pub fn render(d: &SweepData, a: &Aggregates, figs: &[Figure], numerics: &str) ->
         esc(&d.dir.display().to_string())
     );
     h
+}
+
+/// The energy book's cells of a run in the run table: each phase's
+/// available energy, largest gain, dissipation (and its sources) and
+/// largest residual, the shot's first, the settle's below it.
+fn energy_cells(meta: Option<&crate::store::Meta>) -> String {
+    use crate::engine::run::EnergySummary;
+    let phases: Vec<(&str, &EnergySummary)> = meta
+        .map(|m| {
+            [("shot", &m.shot), ("settle", &m.settle)]
+                .into_iter()
+                .filter_map(|(n, o)| o.as_ref().map(|o| (n, &o.energy)))
+                .collect()
+        })
+        .unwrap_or_default();
+    let cell = |f: &dyn Fn(&EnergySummary) -> String| {
+        if phases.is_empty() {
+            return "<td>–</td>".to_string();
+        }
+        let lines: Vec<String> = phases
+            .iter()
+            .map(|(n, e)| format!("{n}: {}", f(e)))
+            .collect();
+        format!("<td>{}</td>", lines.join("<br>"))
+    };
+    [
+        cell(&|e| format!("{:.3e}", e.available_j)),
+        cell(&|e| format!("{:.3e} ({:.2e})", e.max_gain_j, e.max_gain_ratio)),
+        cell(&|e| format!("{:.3e} ({:.3})", e.dissipated_j, e.dissipated_ratio)),
+        cell(&|e| {
+            format!(
+                "{:.3e} / {:.3e} / {:.3e}",
+                e.dashpot_j, e.friction_j, e.walls_j
+            )
+        }),
+        cell(&|e| format!("{:.3e} ({:.2e})", e.max_residual_j, e.max_residual_ratio)),
+    ]
+    .concat()
 }

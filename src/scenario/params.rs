@@ -111,7 +111,6 @@ impl Params {
         p.integrator.dt_limit_fraction = Some(1.0);
         p.settle.scheme = Some(p.integrator.scheme);
         p.settle.dt = Some(p.integrator.dt);
-        p.stop.max_energy_gain = Some(1.0);
         p.output.trajectory_every = Some(1.0);
         p.output.trajectory_until = Some(1.0);
         p
@@ -604,30 +603,31 @@ pub struct Stop {
     /// smaller diameter is stopped as unstable, in (0, 1]. Default 0.5.
     pub max_overlap_ratio: f64,
     /// Runtime guard: a run whose mechanical energy (kinetic + potential +
-    /// elastic) rises above its value at the start of the phase by more
-    /// than this fraction of the energy in play is stopped as unstable:
-    /// dissipation only lowers it, so the rise is energy the integration
-    /// made. In (0, 10]; checked in both phases. Unset by default: near
-    /// its stability limit a stable scheme's reported energy swings by as
-    /// much as the energy in play (symplectic Euler's velocity is half a
-    /// step ahead of its positions), so only a scene that knows its scale
-    /// should set it; blow-ups are caught by `max_overlap_ratio` and the
-    /// non-finite guard either way.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub max_energy_gain: Option<f64>,
-    /// Runtime guard on the energy residual (kinetic + potential + elastic +
-    /// dissipated − its start, `energy_residual` in the series) as a
-    /// multiple of the energy in play (what moved: the largest kinetic +
-    /// elastic energy plus the largest change of potential energy), > 0.
-    /// Default 1000: a gross failure of the balance, as when an unstable
-    /// step pumps energy in that the dashpots burn (a resting column at
-    /// 1.1 times its limit reaches 1e5 within 1e5 steps). The paper's sign
-    /// friction alone gives O(dt) residuals of several times the energy in
-    /// play (quick.toml at dt = 1e-5: 1.0 in the settle, 6.4 in the shot;
-    /// stiff.toml's k_n = 2e8 N/m at 0.9 of the limit: up to 150, in runs
-    /// whose mechanical energy never rose), so tighter values suit scenes
-    /// without it.
-    pub max_energy_residual: f64,
+    /// elastic, less what a driven boundary fed in) rises above its value
+    /// at the start of the phase by more than this fraction of the energy
+    /// available to the phase (what physics could supply it: its kinetic
+    /// and elastic energy at the start, the largest potential-energy drop
+    /// its bodies can reach, the work of driven boundaries) is stopped as
+    /// unstable: dissipation only lowers it, so the rise is energy the
+    /// integration made. > 0 (`inf` turns it off); checked in both phases.
+    /// Default 0.05 (see the README's margins).
+    pub max_energy_gain: Limit,
+    /// Runtime guard: a run that has dissipated more than this multiple of
+    /// the energy available to the phase is stopped as unstable: it made
+    /// energy and damped it. The same bound holds the pair dashpots'
+    /// count from their power: past it, the velocity they see chatters
+    /// from step to step. ≥ 1, or "off". Default 1.05.
+    pub max_dissipation: Limit,
+    /// Runtime guard on the energy residual, the kinetic, potential,
+    /// elastic and dissipated energy less their sum at the start
+    /// (`energy_residual` in the series; with the dissipation counted from
+    /// the contacts' work it is the integrator's error): a run whose
+    /// residual rises above this fraction of the energy available to the
+    /// phase made energy (what it dissipated included) and is stopped as
+    /// unstable. > 0, or "off". A residual below zero (energy the
+    /// integrator lost) is inaccuracy, not instability, and is reported,
+    /// not guarded. Default 0.05.
+    pub max_energy_residual: Limit,
 }
 
 impl Default for Stop {
@@ -639,9 +639,82 @@ impl Default for Stop {
             delta_threshold: 1e-3,
             window_steps: 100,
             max_overlap_ratio: 0.5,
-            max_energy_gain: None,
-            max_energy_residual: 1000.0,
+            max_energy_gain: Limit::At(0.05),
+            max_dissipation: Limit::At(1.05),
+            max_energy_residual: Limit::At(0.05),
         }
+    }
+}
+
+/// The tolerance of a runtime guard: a number, or `"off"` (the guard never
+/// fires). Written as the number or the string, in TOML and JSON alike.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Limit {
+    At(f64),
+    Off,
+}
+
+impl Limit {
+    /// Whether `x` is past the limit (a NaN always is, unless off).
+    pub fn exceeded(self, x: f64) -> bool {
+        match self {
+            Limit::At(l) => x.is_nan() || x > l,
+            Limit::Off => false,
+        }
+    }
+    /// The value, `None` when off.
+    pub fn value(self) -> Option<f64> {
+        match self {
+            Limit::At(l) => Some(l),
+            Limit::Off => None,
+        }
+    }
+}
+
+impl std::fmt::Display for Limit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Limit::At(l) => write!(f, "{l}"),
+            Limit::Off => f.write_str("off"),
+        }
+    }
+}
+
+impl Serialize for Limit {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            Limit::At(l) => s.serialize_f64(*l),
+            Limit::Off => s.serialize_str("off"),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for Limit {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = Limit;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a number or \"off\"")
+            }
+            fn visit_f64<E: serde::de::Error>(self, x: f64) -> Result<Limit, E> {
+                Ok(Limit::At(x))
+            }
+            fn visit_i64<E: serde::de::Error>(self, x: i64) -> Result<Limit, E> {
+                Ok(Limit::At(x as f64))
+            }
+            fn visit_u64<E: serde::de::Error>(self, x: u64) -> Result<Limit, E> {
+                Ok(Limit::At(x as f64))
+            }
+            fn visit_str<E: serde::de::Error>(self, x: &str) -> Result<Limit, E> {
+                if x == "off" {
+                    Ok(Limit::Off)
+                } else {
+                    Err(E::invalid_value(serde::de::Unexpected::Str(x), &self))
+                }
+            }
+        }
+        d.deserialize_any(V)
     }
 }
 

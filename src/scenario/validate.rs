@@ -1,7 +1,7 @@
 //! Physical sense of a parameter set, checked before anything runs. Each
 //! finding names the key, the value and the legal range.
 
-use super::params::{Params, Profile, Scheme, Tangential};
+use super::params::{Limit, Params, Profile, Scheme, Tangential};
 
 /// Characters a scenario name may hold besides letters and digits.
 const NAME_PUNCT: &str = "-_.+=@,";
@@ -256,14 +256,19 @@ pub fn validate(p: &Params) -> Vec<Invalid> {
             ),
         );
     }
-    if let Some(g) = p.stop.max_energy_gain {
-        check(
-            g > 0.0 && g <= 10.0,
-            "stop.max_energy_gain",
-            g.to_string(),
-            "must be in (0, 10] (a fraction of the energy in play)",
-        );
-    }
+    let limit = |l: Limit, ok: fn(f64) -> bool| l.value().is_none_or(ok);
+    check(
+        limit(p.stop.max_energy_gain, |x| x > 0.0 && x.is_finite()),
+        "stop.max_energy_gain",
+        p.stop.max_energy_gain.to_string(),
+        "must be > 0 (a fraction of the available energy), or \"off\"",
+    );
+    check(
+        limit(p.stop.max_dissipation, |x| x >= 1.0 && x.is_finite()),
+        "stop.max_dissipation",
+        p.stop.max_dissipation.to_string(),
+        "must be ≥ 1 (a multiple of the available energy: no stable run dissipates more than it had), or \"off\"",
+    );
     if p.profile == Profile::StudyCode {
         // The study's code had one model: these keys have no other value there.
         let why = "must be the study's under profile = \"study-code\"";
@@ -295,10 +300,10 @@ pub fn validate(p: &Params) -> Vec<Invalid> {
         }
     }
     check(
-        p.stop.max_energy_residual > 0.0 && p.stop.max_energy_residual.is_finite(),
+        limit(p.stop.max_energy_residual, |x| x > 0.0 && x.is_finite()),
         "stop.max_energy_residual",
         p.stop.max_energy_residual.to_string(),
-        "must be > 0 (a multiple of the energy in play)",
+        "must be > 0 (a fraction of the available energy), or \"off\"",
     );
     f!(
         "output.sample_every",

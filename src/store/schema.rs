@@ -468,9 +468,12 @@ mod tests {
                 time: 0.4123,
                 steps: 41230,
                 detail: "x".into(),
-                max_energy_residual: 0.125,
-                max_energy_residual_ratio: 1.0 / 3.0,
-                max_energy_gain_ratio: 0.0,
+                cause: None,
+                energy: crate::engine::run::EnergySummary {
+                    available_j: 0.125,
+                    max_residual_ratio: 1.0 / 3.0,
+                    ..Default::default()
+                },
             }),
             settled: Some(true),
             shot: None,

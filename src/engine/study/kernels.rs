@@ -24,13 +24,14 @@ use std::ops::Range;
 use super::integrate::StudyBeeman;
 use super::laws::StudyWall;
 use crate::engine::V3;
-use crate::engine::contact::{Hooke, PaperTangential, contact};
+use crate::engine::contact::{Hooke, PaperTangential, contact_parts};
 use crate::engine::kernels::Ptr;
 use crate::engine::walls::wall_forces;
 use crate::engine::world::World;
 
 /// The contact law of bead–bead and ball–bead pairs: Hooke with the
-/// dashpot, the paper's friction, unclamped.
+/// dashpot, the paper's friction, unclamped. Returns the force and the
+/// dashpot's power.
 #[inline(always)]
 fn pair_force(
     c: &crate::engine::contact::PairCoef,
@@ -46,9 +47,8 @@ fn pair_force(
     let r = r2.sqrt();
     let n = d * (1.0 / r);
     let mut none = V3::zeros();
-    let (f, _, p) =
-        contact::<Hooke, PaperTangential, true, false>(c, rs - r, &n, &vc, &mut none, dt);
-    Some((f, p))
+    let k = contact_parts::<Hooke, PaperTangential, true, false>(c, rs - r, &n, &vc, &mut none, dt);
+    Some((k.force, k.normal_power))
 }
 
 impl World {
@@ -123,12 +123,16 @@ impl World {
         let (x, v) = (Ptr::new(&mut b.x), Ptr::new(&mut b.v));
         // Written by the first per-bead pass, read by the second pair pass.
         let (xn, vp) = (Ptr::new(&mut b.xn), Ptr::new(&mut b.vp));
-        // Per-bead pass only.
-        let (a, hist, ds) = (
-            Ptr::new(&mut b.a),
-            Ptr::new(&mut b.hist),
-            Ptr::new(&mut b.dissipated),
+        // Per-bead pass only (and the dashpot count, by each bead's own
+        // pairs in the pair pass).
+        let (a, hist) = (Ptr::new(&mut b.a), Ptr::new(&mut b.hist));
+        let (dash, work, step) = (
+            Ptr::new(&mut b.dashpot),
+            Ptr::new(&mut b.work),
+            Ptr::new(&mut b.last_step),
         );
+        let (wwork, wf) = (Ptr::new(&mut b.wall_work), Ptr::new(&mut b.wall_f));
+        let wall_book = walls.any();
         // Pair passes write, per-bead passes read.
         let fp = Ptr::new(&mut self.fpair);
         let fo = Ptr::new(&mut self.f_own);
@@ -178,7 +182,7 @@ impl World {
                 unsafe {
                     *fo.at(i) = f_i;
                     if !predicted && !init {
-                        *ds.at(i) += p_i * dt;
+                        *dash.at(i) += p_i * dt;
                     }
                 }
             }
@@ -235,8 +239,9 @@ impl World {
                 } else {
                     (xi, vi)
                 };
+                let mut fw = V3::zeros();
                 if walls.any() {
-                    let (fw, _, pw) = wall_forces::<StudyWall, PaperTangential, true, false>(
+                    (fw, _) = wall_forces::<StudyWall, PaperTangential, true, false>(
                         &walls,
                         &cw,
                         &si,
@@ -247,12 +252,26 @@ impl World {
                         dt,
                     );
                     f += fw;
-                    if !predicted && !init {
-                        unsafe { *ds.at(i) += pw * dt };
-                    }
                 }
                 let acc = f * inv_mass[i] + g;
                 unsafe {
+                    if !predicted {
+                        // The energy book, on the consistent forces at t:
+                        // the last step's displacement between the force
+                        // of its start (this pass's last one, from `a`)
+                        // and of its end (this one).
+                        let dx = *step.at(i);
+                        if !init {
+                            let f_old = (*a.at(i) - g) * mass[i];
+                            *work.at(i) += 0.5 * (f_old + f).dot(&dx);
+                        }
+                        if wall_book {
+                            if !init {
+                                *wwork.at(i) += 0.5 * (*wf.at(i) + fw).dot(&dx);
+                            }
+                            *wf.at(i) = fw;
+                        }
+                    }
                     let (ai, api) = (a.at(i), hist.at(i));
                     let (xni, vpi) = (xn.at(i), vp.at(i));
                     match (predicted, init) {
@@ -272,6 +291,7 @@ impl World {
                         (true, false) => {
                             let vn = StudyBeeman::correct(&vi, ai, api, &acc, dt);
                             *api = *ai;
+                            *step.at(i) = *xni - xi;
                             *x.at(i) = *xni;
                             *v.at(i) = vn;
                             *vpi = vn;
@@ -333,7 +353,7 @@ impl World {
                 }
             }
             let mut none = [V3::zeros(); 5];
-            let (fw, _, pw) = wall_forces::<StudyWall, PaperTangential, true, false>(
+            let (fw, _) = wall_forces::<StudyWall, PaperTangential, true, false>(
                 &self.model.walls,
                 &self.model.ball_wall,
                 &sl,
@@ -344,13 +364,28 @@ impl World {
                 dt,
             );
             f += fw;
+            let walls = self.model.walls.any();
             let lg = &mut self.large;
             let acc = f * lg.inv_mass[l] + g;
+            if !predicted {
+                // The energy book, as for the beads (`study_region`).
+                let dx = lg.last_step[l];
+                if !init {
+                    let f_old = (lg.a[l] - g) * lg.mass[l];
+                    lg.work[l] += 0.5 * (f_old + f).dot(&dx);
+                    lg.dashpot[l] += p * dt;
+                }
+                if walls {
+                    if !init {
+                        lg.wall_work[l] += 0.5 * (lg.wall_f[l] + fw).dot(&dx);
+                    }
+                    lg.wall_f[l] = fw;
+                }
+            }
             match (predicted, init) {
                 (false, false) => {
                     lg.a[l] = acc;
                     (lg.xn[l], lg.vp[l]) = StudyBeeman::predict(&xl, &vl, &acc, &lg.hist[l], dt);
-                    lg.dissipated[l] += (p + pw) * dt;
                 }
                 (false, true) => {
                     lg.a[l] = acc;
@@ -364,6 +399,7 @@ impl World {
                 (true, false) => {
                     let vn = StudyBeeman::correct(&vl, &lg.a[l], &lg.hist[l], &acc, dt);
                     lg.hist[l] = lg.a[l];
+                    lg.last_step[l] = lg.xn[l] - xl;
                     lg.x[l] = lg.xn[l];
                     lg.v[l] = vn;
                     lg.vp[l] = vn;

@@ -43,13 +43,18 @@ use super::world::{Needs, World};
 use crate::scenario::Params;
 
 /// What the profile stores: a_prev per body (its one history vector), the
-/// dissipated energy; no contact history, no rotation.
+/// contacts' work and dashpot count, the last step's displacement (its
+/// corrector moves the position before the next step's work is counted);
+/// no contact history, no rotation. Walls are the scene's.
 pub const NEEDS: Needs = Needs {
     history: false,
     rotation: false,
     dissipation: true,
+    damped: true,
+    walls: false,
     hist: 1,
     spin_hist: 0,
+    last_step: true,
 };
 
 /// Escape beyond this many box sides in x or y (the study's bounds check).
