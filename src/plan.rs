@@ -42,7 +42,7 @@ use serde_json::Value as J;
 use toml::de::{DeTable, DeValue};
 
 use crate::scenario::load::{find_span, flatten, line_col};
-use crate::scenario::params::Material;
+use crate::scenario::params::{BedGenerator, Material};
 use crate::scenario::validate::validate;
 use crate::scenario::{Params, Scenario, ScenarioError};
 use crate::store;
@@ -183,9 +183,9 @@ pub fn repetition_seed(seed: u64, k: u32) -> u64 {
 }
 
 /// Key of the settled bed of `p`: a hash of exactly what generation and
-/// settling read (seed, box, gravity, bed, bead, wall, contact, the settle's
-/// integrator, neighbor, settle, bodies, the runtime guards and the sample
-/// interval).
+/// settling read (seed, box, gravity, bed, the bed generator, bead, wall,
+/// contact, the settle's integrator, neighbor, settle, bodies, the runtime
+/// guards and the sample interval).
 /// `None` when the run cannot share a bed (it writes a trajectory).
 pub fn bed_key(p: &Params) -> Option<String> {
     // A trajectory records the settle too; a probe has no bed to settle.
@@ -212,6 +212,12 @@ pub fn bed_key(p: &Params) -> Option<String> {
     // named, so the keys of default beds stay as they were).
     if !p.profile.is_default() {
         k.insert("profile".into(), J::String(p.profile.name().into()));
+    }
+    // The generator that made the bed, as it resolves (`bed.generator` or
+    // the profile's; only a non-default one is named, as above).
+    let generator = p.bed_generator();
+    if generator != BedGenerator::Layers {
+        k.insert("bed.generator".into(), J::String(generator.name().into()));
     }
     // The runtime guards also stop a settle.
     k.insert(

@@ -1,6 +1,12 @@
-//! Bed generation by random sequential addition (SPEC §4 phase 1): beads are
-//! drawn with uniform diameters and dropped at random (x, y) into horizontal
-//! layers one bead-diameter thick, layer by layer upward, never overlapping.
+//! Bed generation by random sequential addition (SPEC §4 phase 1), seeded
+//! with ChaCha8, by one of two rules (`bed.generator`):
+//!
+//! - "layers" (here): beads are drawn with uniform diameters and dropped at
+//!   random (x, y) into horizontal layers one bead-diameter (`d_hi`) thick,
+//!   layer by layer upward, never overlapping;
+//! - "study" ([`super::study::bed`]): the study's own rule, the bead's
+//!   bottom on a layer height that rises after a run of refusals.
+//!
 //! Bounded work: a bed that cannot be placed below `bed.max_height` is an error.
 
 use rand_chacha::ChaCha8Rng;
@@ -8,7 +14,7 @@ use rand_chacha::rand_core::{RngCore, SeedableRng};
 
 use super::V3;
 use super::bodies::BodyInit;
-use crate::scenario::params::{Material, Params};
+use crate::scenario::params::{BedGenerator, Material, Params};
 
 /// Uniform in [0, 1) from 53 random bits.
 pub fn uniform(rng: &mut impl RngCore) -> f64 {
@@ -41,18 +47,30 @@ pub enum BedError {
     },
 }
 
-/// Height a bed needs at a loose random packing (volume fraction 0.3 of the
-/// layered generation), for the fail-fast check.
+/// Volume fraction of the fail-fast check, per generator: above what the
+/// generator packs (so the check refuses only beds that cannot fit), below
+/// a dense random packing. Below the top of the highest bead, the paper
+/// scene's 2000 beads fill 0.18–0.20 of the box under "layers" and
+/// 0.27–0.29 under "study" (30 seeds).
+fn packing_bound(g: BedGenerator) -> f64 {
+    match g {
+        BedGenerator::Layers => 0.3,
+        BedGenerator::Study => 0.4,
+    }
+}
+
+/// Height a bed needs at a loose random packing (the volume fraction of
+/// [`packing_bound`] for `p`'s generator), for the fail-fast check.
 pub fn needed_height(p: &Params) -> f64 {
     let b = &p.bed;
     // E[d³] for d ~ U[lo, hi]
     let m3 = (b.d_hi.powi(4) - b.d_lo.powi(4)) / (4.0 * (b.d_hi - b.d_lo).max(1e-300));
     let m3 = if b.d_hi > b.d_lo { m3 } else { b.d_lo.powi(3) };
     let vol = b.count as f64 * std::f64::consts::PI / 6.0 * m3;
-    vol / (0.3 * p.container.side * p.container.side)
+    vol / (packing_bound(p.bed_generator()) * p.container.side * p.container.side)
 }
 
-/// Generate the bed of `p` from `seed`.
+/// Generate the bed of `p` from `seed`, by `p`'s generator.
 pub fn generate_bed(p: &Params, seed: u64) -> Result<Vec<BodyInit>, BedError> {
     let b = &p.bed;
     let side = p.container.side;
@@ -72,6 +90,16 @@ pub fn generate_bed(p: &Params, seed: u64) -> Result<Vec<BodyInit>, BedError> {
             max_height: b.max_height,
         });
     }
+    match p.bed_generator() {
+        BedGenerator::Layers => layers(p, seed),
+        BedGenerator::Study => super::study::bed::generate(p, seed),
+    }
+}
+
+/// The "layers" rule: layers `d_hi` thick, a 2-D test within the layer.
+fn layers(p: &Params, seed: u64) -> Result<Vec<BodyInit>, BedError> {
+    let b = &p.bed;
+    let side = p.container.side;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let layer_h = b.d_hi;
     // 2D grid over the box for overlap checks inside one layer.

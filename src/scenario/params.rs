@@ -98,8 +98,16 @@ impl Params {
             p.integrator.dt = 5e-5;
             p.settle.max_time = 0.7;
             p.stop.window_steps = 1000;
+            // Its bed generator (`CannonballParticleGenerator.kt`).
+            p.bed.generator = Some(BedGenerator::Study);
         }
         p
+    }
+
+    /// The generator that makes the bed: `bed.generator`, or the
+    /// profile's when unset.
+    pub fn bed_generator(&self) -> BedGenerator {
+        self.bed.generator.unwrap_or(self.profile.bed_generator())
     }
 
     /// The defaults with every optional key set, so that serializing it
@@ -108,6 +116,7 @@ impl Params {
     pub fn with_every_key() -> Self {
         let mut p = Params::default();
         p.bed.file = Some(String::new());
+        p.bed.generator = Some(BedGenerator::Layers);
         p.integrator.dt_limit_fraction = Some(1.0);
         p.settle.scheme = Some(p.integrator.scheme);
         p.settle.dt = Some(p.integrator.dt);
@@ -129,8 +138,8 @@ impl Params {
 /// force on each body from its predicted state against its neighbours' old
 /// states, the study's start-up of a_prev); its stop rules (stagnation
 /// against the mean of the last `window_steps` kinetic energies, checked
-/// every step; escape when |x| or |y| exceeds 3 W); and its defaults
-/// ([`Params::defaults_for`]).
+/// every step; escape when |x| or |y| exceeds 3 W); its bed generator
+/// ([`BedGenerator::Study`]); and its defaults ([`Params::defaults_for`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
 pub enum Profile {
     /// The corrected model of SPEC §2–4.
@@ -145,6 +154,14 @@ pub enum Profile {
 impl Profile {
     pub fn is_default(&self) -> bool {
         *self == Profile::Default
+    }
+    /// The bed generator of the profile: "layers" by default, the study's
+    /// own under "study-code".
+    pub fn bed_generator(self) -> BedGenerator {
+        match self {
+            Profile::Default => BedGenerator::Layers,
+            Profile::StudyCode => BedGenerator::Study,
+        }
     }
     /// The name used in scenario files.
     pub fn name(self) -> &'static str {
@@ -207,6 +224,38 @@ pub enum MassRule {
     Density,
 }
 
+/// How a bed is generated (SPEC §4 phase 1). Both are random sequential
+/// addition seeded from `seed`; they differ in where a bead is tried and
+/// against which beads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BedGenerator {
+    /// Horizontal layers `d_hi` thick, each bead at its layer's mid-height:
+    /// a bead (one diameter drawn) is tried up to `bed.attempts` times at
+    /// uniform x, y in [r, W − r] against the beads of its own layer (a 2-D
+    /// test); when none fits, the next layer opens. A loose column (the
+    /// paper scene's 2000 beads reach about 0.43 m).
+    Layers,
+    /// The study's rule (`CannonballParticleGenerator.kt`): a new diameter
+    /// on every attempt, the bead's bottom on the current layer height
+    /// (z = z_layer + r) at uniform x, y in [r, W − r), refused on a 3-D
+    /// overlap (centre distance < r + r') with any bead placed; after more
+    /// than `bed.attempts` consecutive refusals z_layer rises by the radius
+    /// of the bead just refused. Beads fill the hollows of the layers below,
+    /// so the column is about half as tall.
+    Study,
+}
+
+impl BedGenerator {
+    /// The name used in scenario files.
+    pub fn name(self) -> &'static str {
+        match self {
+            BedGenerator::Layers => "layers",
+            BedGenerator::Study => "study",
+        }
+    }
+}
+
 /// The granular bed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -229,8 +278,17 @@ pub struct Bed {
     pub file: Option<String>,
     /// Generation: beads are placed below this height [m], > 0. Default 2.0.
     pub max_height: f64,
-    /// Generation: random tries per bead before a new layer is opened, ≥ 1. Default 100.
+    /// Generation: random tries per bead before a new layer is opened
+    /// ("layers"), or consecutive refusals after which the layer height
+    /// rises ("study": it rises after more than this many), ≥ 1. Default 100.
     pub attempts: u32,
+    /// Generation rule: "layers" or "study" (see [`BedGenerator`]); unset =
+    /// the profile's ("layers" by default, "study" under "study-code").
+    /// Written and hashed only when set, so default run ids are unchanged
+    /// (as with `settle.scheme`, a value equal to the profile's still
+    /// names a run of its own).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub generator: Option<BedGenerator>,
 }
 
 impl Default for Bed {
@@ -245,6 +303,7 @@ impl Default for Bed {
             file: None,
             max_height: 2.0,
             attempts: 100,
+            generator: None,
         }
     }
 }

@@ -23,6 +23,9 @@
 //! - its stop rules ([`stop::StudyStop`]): stagnation when the kinetic
 //!   energy is within the threshold of the mean of the last `window_steps`
 //!   values, checked every step; escape when |x| or |y| exceeds 3 W;
+//! - its bed generator ([`bed`]): the bead's bottom on a layer height that
+//!   rises by a radius after more than 100 consecutive refusals of a 3-D
+//!   overlap test (selectable in any scenario as `bed.generator = "study"`);
 //! - its defaults (`Params::defaults_for`): dt = 5e-5 s, settle capped at
 //!   0.7 s, the shot's window 1000 steps.
 //!
@@ -33,6 +36,7 @@
 //! unbalanced ball–bead forces and of the stale evaluation, besides the
 //! integration error.
 
+pub mod bed;
 pub mod integrate;
 mod kernels;
 pub mod laws;
