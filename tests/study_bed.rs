@@ -78,6 +78,11 @@ fn each_attempt_follows_the_studys_rule() {
             assert_eq!(a.placed, !overlaps, "attempt {k}");
             if k > 0 {
                 let prev = &seen[k - 1];
+                // A new diameter on every attempt, placed or refused.
+                assert_ne!(
+                    a.radius, prev.radius,
+                    "attempt {k}: the diameter was not drawn anew"
+                );
                 if a.z_layer != prev.z_layer {
                     assert_eq!(
                         refused_in_a_row,
