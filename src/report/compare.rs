@@ -88,23 +88,35 @@ impl Side {
         Some(((*mu)?, s.unwrap_or(0.0), *n as usize))
     }
 
-    /// The later kinetic-energy hump of point `p`: the time and value of the
-    /// largest arithmetic-mean kinetic energy after [`HUMP_AFTER`], when the
-    /// curve rises to it (a local maximum above the curve's lowest value
-    /// between HUMP_AFTER and it); `None` when it only decays.
+    /// The later kinetic-energy hump of point `p` on its arithmetic-mean
+    /// curve ([`later_hump`]); `None` when it only decays.
     pub fn later_hump(&self, p: &Point) -> Option<(f64, f64)> {
         let b = self.band(p, "kinetic_energy")?;
-        let from = b.t.iter().position(|&t| t >= HUMP_AFTER)?;
-        let (k, &peak) = b.mean[from..]
-            .iter()
-            .enumerate()
-            .max_by(|a, b| a.1.total_cmp(b.1))?;
-        let low = b.mean[from..=from + k]
-            .iter()
-            .copied()
-            .fold(f64::INFINITY, f64::min);
-        (k > 0 && from + k + 1 < b.t.len() && peak > 1.5 * low).then(|| (b.t[from + k], peak))
+        later_hump(&b.t, &b.mean)
     }
+}
+
+/// The later hump of a kinetic-energy curve `ke` sampled at `t`: the time
+/// and value of its largest rise above its own lowest value since
+/// [`HUMP_AFTER`] (the rise KE(t) − min KE over [HUMP_AFTER, t]), when the
+/// curve there stands more than 1.5× above that lowest value and the rise
+/// is at least a tenth of the curve's value at HUMP_AFTER (so the buzz of
+/// a settled bed is no hump), and it is not the last sample. A hump lower
+/// than the impact's tail at HUMP_AFTER counts (the study's code, Fig 7).
+pub fn later_hump(t: &[f64], ke: &[f64]) -> Option<(f64, f64)> {
+    let from = t.iter().position(|&t| t >= HUMP_AFTER)?;
+    let start = *ke.get(from)?;
+    let mut low = f64::INFINITY;
+    let mut best: Option<(usize, f64)> = None;
+    for (i, &v) in ke.iter().enumerate().skip(from) {
+        low = low.min(v);
+        let rise = v - low;
+        let is_hump = v > 1.5 * low && rise >= 0.1 * start && i + 1 < ke.len();
+        if is_hump && best.is_none_or(|(_, r)| rise > r) {
+            best = Some((i, rise));
+        }
+    }
+    best.map(|(i, _)| (t[i], ke[i]))
 }
 
 fn mean_std(x: &[f64]) -> Option<(f64, f64, usize)> {
@@ -586,7 +598,7 @@ fn page(
     // The side-by-side table.
     let _ = writeln!(
         h,
-        "<h2 id=\"results\">Side by side</h2>\n<p>Per swept value, A | B: mean ± 1 sample std (ddof = 1) over the done repetitions (n). KE and ball speed at a time are read at the sample nearest it in each run. <em>Later KE hump</em>: the time of the largest mean kinetic energy after {HUMP_AFTER} s where the mean curve rises to it (more than 1.5× its lowest value since {HUMP_AFTER} s), else –. <em>Stop rule</em>: when the shot's stop rule fired (the study's \"time to stabilisation\"); <em>bed settled</em>: KE below {SETTLE_FRACTION:.0e} of its shot peak for good.</p>"
+        "<h2 id=\"results\">Side by side</h2>\n<p>Per swept value, A | B: mean ± 1 sample std (ddof = 1) over the done repetitions (n). KE and ball speed at a time are read at the sample nearest it in each run. <em>Later KE hump</em>: the time of the mean curve's largest rise above its lowest value since {HUMP_AFTER} s, where it stands more than 1.5× above that value and the rise is at least a tenth of the curve at {HUMP_AFTER} s, else –. <em>Stop rule</em>: when the shot's stop rule fired (the study's \"time to stabilisation\"); <em>bed settled</em>: KE below {SETTLE_FRACTION:.0e} of its shot peak for good.</p>"
     );
     let _ = writeln!(
         h,
@@ -692,4 +704,50 @@ fn page(
         esc(&sb.dir.display().to_string())
     );
     h
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A curve sampled every 1 ms to 0.7 s: `f(t)`.
+    fn curve(f: impl Fn(f64) -> f64) -> (Vec<f64>, Vec<f64>) {
+        let t: Vec<f64> = (0..=700).map(|k| k as f64 * 1e-3).collect();
+        let ke = t.iter().map(|&t| f(t)).collect();
+        (t, ke)
+    }
+
+    fn bump(t: f64, at: f64, height: f64) -> f64 {
+        height * (-((t - at) / 0.04).powi(2)).exp()
+    }
+
+    #[test]
+    fn a_hump_below_the_impact_tail_is_found() {
+        // The study-code shape: 20 J at 0.1 s decaying, a 15 J hump at 0.45 s.
+        let (t, ke) = curve(|t| 60.0 * (-t / 0.09).exp() + bump(t, 0.45, 15.0) + 0.5);
+        let (at, v) = later_hump(&t, &ke).unwrap();
+        assert!((at - 0.45).abs() < 0.005, "{at}");
+        assert!(v > 15.0 && v < ke[100], "{v}");
+    }
+
+    #[test]
+    fn a_hump_above_the_impact_tail_is_found_at_its_top() {
+        let (t, ke) = curve(|t| 30.0 * (-t / 0.05).exp() + bump(t, 0.3, 40.0) + 0.1);
+        let (at, _) = later_hump(&t, &ke).unwrap();
+        assert!((at - 0.3).abs() < 0.002, "{at}");
+    }
+
+    #[test]
+    fn a_decay_with_a_buzzing_tail_has_no_hump() {
+        // 0.5 J of buzz, ± 60 %, under a decay from 20 J: rises of 1.5x its
+        // low value, far below a tenth of the curve at 0.1 s.
+        let (t, ke) = curve(|t| 60.0 * (-t / 0.09).exp() + 0.5 * (1.0 + 0.6 * (t * 700.0).sin()));
+        assert_eq!(later_hump(&t, &ke), None);
+        // Monotone: none; a rise at the very last sample: none.
+        let (t, ke) = curve(|t| 60.0 * (-t / 0.09).exp());
+        assert_eq!(later_hump(&t, &ke), None);
+        let (t, mut ke) = curve(|t| 60.0 * (-t / 0.09).exp());
+        *ke.last_mut().unwrap() = 50.0;
+        assert_eq!(later_hump(&t, &ke), None);
+    }
 }
