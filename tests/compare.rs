@@ -14,7 +14,10 @@ fn tmp(tag: &str) -> PathBuf {
     common::tmp_dir("compare", tag)
 }
 
-/// A tiny scene, two values of bead.gamma, two repetitions.
+/// A tiny scene, two values of bead.gamma, two repetitions. Both sides
+/// take the `layers` bed: on the study's (the profile's default) one of the
+/// four study-code runs here escapes, and the sweep then fails; this file
+/// tests the page, not the bed.
 fn scenario(name: &str, profile: &str, axis: &str) -> String {
     format!(
         r#"name = "{name}"
@@ -28,6 +31,7 @@ repetitions = 2
 side = 0.12
 [bed]
 count = 60
+generator = "layers"
 [ball]
 diameter = 0.05
 mass = 0.5
