@@ -9,7 +9,7 @@ use cannonball::engine::run::EnergyBook;
 use cannonball::engine::world::{Model, World};
 use cannonball::engine::{BodyInit, V3};
 use cannonball::scenario::Params;
-use cannonball::scenario::params::Profile;
+use cannonball::scenario::params::{Limit, Profile};
 use common::{ball, bead};
 
 /// A bare scene (no gravity, no box, no ball, no settle) under `profile`,
@@ -420,6 +420,7 @@ fn the_profile_is_chosen_in_a_scenario_or_with_set_and_layers_its_defaults() {
         p.stop.max_energy_gain,
         Params::default().stop.max_energy_gain
     );
+    assert_eq!(p.stop.max_energy_residual, Limit::Off);
     assert_eq!(p.bead.gamma, 150.0);
     assert_eq!(
         sc.provenance.get("integrator.dt").map(String::as_str),

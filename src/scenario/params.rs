@@ -100,6 +100,13 @@ impl Params {
             p.stop.window_steps = 1000;
             // Its bed generator (`CannonballParticleGenerator.kt`).
             p.bed.generator = Some(BedGenerator::Study);
+            // Its Beeman variant is not energy-consistent (the −1/3 a_prev
+            // position term, the stale evaluation, the ball–bead forces
+            // without a third law): the residual measures those defects,
+            // not stability (−0.2 to +0.001 of the available energy in the
+            // study's sweeps, up to +0.05 on a 300-bead bed), so its guard
+            // is off; the gain guard, net of the walls' feed, stays on.
+            p.stop.max_energy_residual = Limit::Off;
         }
         p
     }
