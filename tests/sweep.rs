@@ -254,17 +254,19 @@ fn shipped() -> Vec<PathBuf> {
 #[test]
 fn every_shipped_scenario_passes_the_default_energy_guards() {
     // The first and last point of every shipped sweep (the ends of its
-    // axes), on a bed cut to 300 beads and shortened phases, under the
-    // default guards: no energy guard may fire. The stiff suite's points
+    // axes), on a bed cut to 300 beads (the default profile's) and
+    // shortened phases, under the default guards: no energy guard may
+    // fire. The stiff suite's points
     // past their predicted limit are left out (they are meant to fail);
     // its 0.9 points are the closest a stable run comes to its limit.
     // (The whole sweeps, at full size, are the README's measurement.)
     use cannonball::engine::run::{Collect, Instability, simulate};
     let mut worst = (0.0f64, 0.0f64, 0.0f64);
     let mut ran = 0;
-    for f in shipped() {
+    let files = shipped();
+    for f in &files {
         let name = f.display().to_string();
-        let s = cannonball::scenario::load(&f, &[]).unwrap_or_else(|e| panic!("{e}"));
+        let s = cannonball::scenario::load(f, &[]).unwrap_or_else(|e| panic!("{e}"));
         let plan = expand(&s).unwrap_or_else(|e| panic!("{name}: {e}"));
         let mut points: Vec<&plan::PlannedRun> = plan
             .runs
@@ -285,9 +287,16 @@ fn every_shipped_scenario_passes_the_default_energy_guards() {
                 continue;
             }
             let mut p = r.params.clone();
-            p.bed.count = p.bed.count.min(300);
-            p.settle.max_time = p.settle.max_time.min(0.3);
-            p.settle.min_time = p.settle.min_time.min(p.settle.max_time);
+            // The study's walls feed energy in (restitution 2.19): on a bed
+            // cut down, a bead has room to be pumped between them until the
+            // step no longer resolves it, which the gain guard rightly stops
+            // (at full size, 10 of the study sweeps' 100 runs, none of these
+            // points). So the study's scenes keep their bed and settle.
+            if p.profile.is_default() {
+                p.bed.count = p.bed.count.min(300);
+                p.settle.max_time = p.settle.max_time.min(0.3);
+                p.settle.min_time = p.settle.min_time.min(p.settle.max_time);
+            }
             p.stop.max_time = p.stop.max_time.min(0.15);
             p.stop.min_time = p.stop.min_time.min(p.stop.max_time);
             cannonball::engine::preflight::resolve_dt(&mut p).unwrap();
@@ -314,7 +323,7 @@ fn every_shipped_scenario_passes_the_default_energy_guards() {
             ran += 1;
         }
     }
-    assert!(ran >= 28, "{ran} runs");
+    assert!(ran > files.len(), "{ran} runs of {} files", files.len());
     println!(
         "{ran} runs: largest gain {:.3e}, dissipation {:.3}, residual {:.3e} of the available energy",
         worst.0, worst.1, worst.2
