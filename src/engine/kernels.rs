@@ -10,7 +10,7 @@ use std::ops::Range;
 use super::V3;
 use super::contact::{Normal, Tangential, contact_parts};
 use super::integrate::Scheme;
-use super::walls::wall_forces;
+use super::walls::wall_contacts;
 use super::world::World;
 
 /// Raw pointer for disjoint parallel writes: every index is written by
@@ -171,7 +171,7 @@ macro_rules! region_body {
                     let f = unsafe { fp.at(slot) };
                     // The slot still holds the last step's force: zero
                     // when the pair was apart (or the slot is fresh).
-                    let was = diss && !$init && *f != V3::zeros();
+                    let was = diss && !$init && nonzero(f);
                     if r2 >= rs * rs {
                         if was {
                             e_i += switching::<N>(&c, xn, i, j, rs, rs - r2.sqrt());
@@ -218,7 +218,7 @@ macro_rules! region_body {
                     if DAMP && !$init {
                         *dash.at(i) += p_i * dt;
                     }
-                    if diss && !$init {
+                    if diss && !$init && e_i != 0.0 {
                         *work.at(i) -= e_i;
                     }
                 }
@@ -238,7 +238,7 @@ macro_rules! region_body {
                     let d = unsafe { *xs.get(i) } - xb;
                     let r2 = d.norm_squared();
                     let rs = radius[i] + rb;
-                    let was = diss && !$init && unsafe { *cf.get(slot) } != V3::zeros();
+                    let was = diss && !$init && nonzero(unsafe { &*cf.get(slot) });
                     // The ball's position of the last step (the large
                     // bodies keep theirs in `xn` until they are stepped).
                     let gap_then = || rs - (unsafe { *xn.get(i) } - lg.xn[lb]).norm();
@@ -318,29 +318,46 @@ macro_rules! region_body {
                     V3::zeros()
                 };
                 let pos = unsafe { xs.at(i) };
+                // The trapezoid's older end: the force of the last step
+                // (from its acceleration), where the body was.
+                let (a_old, x_old) = unsafe { (*a.at(i), *xn.at(i)) };
                 let (mut fw, mut tw) = (V3::zeros(), V3::zeros());
+                // Whether a wall may push on the body at either end of the
+                // step (near a plane now or then; always on the first).
+                let mut touched = $init;
                 if walls.any() {
                     let shear = if T::HISTORY {
                         unsafe { wsh.at(i) }
                     } else {
                         &mut dummy
                     };
-                    (fw, tw) = wall_forces::<N, T, DAMP, CLAMP>(
-                        &walls, &cw, pos, vpi, &wpi, radius[i], shear, dt,
+                    let book = (wall_book && !$init).then_some(&x_old);
+                    let (e, near_now);
+                    (fw, tw, e, near_now) = wall_contacts::<N, T, DAMP, CLAMP>(
+                        &walls, &cw, pos, book, vpi, &wpi, radius[i], shear, dt,
                     );
                     f += fw;
                     tq += tw;
+                    if wall_book && !$init {
+                        // Near no plane now: the contacts it ended, if it
+                        // was near one then.
+                        let near_then = !near_now && walls.near(&x_old, radius[i]);
+                        let e = if near_then {
+                            wall_switching::<N>(&walls, &cw, &x_old, pos, radius[i])
+                        } else {
+                            e
+                        };
+                        if e != 0.0 {
+                            unsafe {
+                                *work.at(i) -= e;
+                                *wwork.at(i) -= e;
+                            }
+                        }
+                        touched = near_now || near_then;
+                    }
                 }
                 let a_new = f * inv_mass[i] + g;
                 unsafe {
-                    // The trapezoid's older end: the force of the last step
-                    // (from its acceleration), where the body was.
-                    let (a_old, x_old) = (*a.at(i), *xn.at(i));
-                    if wall_book && !$init {
-                        let e = wall_switching::<N>(&walls, &cw, &x_old, pos, radius[i]);
-                        *work.at(i) -= e;
-                        *wwork.at(i) -= e;
-                    }
                     let (w_old, al_old) = if T::ROTATION && diss {
                         (*w.at(i), *al.at(i))
                     } else {
@@ -377,10 +394,10 @@ macro_rules! region_body {
                             }
                             *work.at(i) += wk;
                         }
-                        if wall_book {
+                        if wall_book && touched {
                             let fo = *wf.at(i);
                             let to = if T::ROTATION { *wt.at(i) } else { V3::zeros() };
-                            if !$init && (fo != V3::zeros() || fw != V3::zeros()) {
+                            if !$init {
                                 let mut ww = 0.5 * (fo + fw).dot(&dx);
                                 if T::ROTATION {
                                     ww += 0.5 * (to + tw).dot(&rot);
@@ -466,6 +483,13 @@ impl World {
     ) -> f64 {
         region_body!(self, init)
     }
+}
+
+/// Whether any component of `v` is non-zero (`v != V3::zeros()`; ±0 are
+/// zero): one test on the bits, no branch per component.
+#[inline(always)]
+fn nonzero(v: &V3) -> bool {
+    (v.x.to_bits() | v.y.to_bits() | v.z.to_bits()) << 1 != 0
 }
 
 /// The springs' quadrature error of the pair (i, j) over the step just

@@ -50,6 +50,14 @@ impl Walls {
     pub fn any(&self) -> bool {
         self.count > 0
     }
+    /// Whether a body of radius `r` at `x` may touch a plane: one cheap
+    /// test before the plane loop (a body it passes over touches none).
+    #[inline(always)]
+    pub fn near(&self, x: &V3, r: f64) -> bool {
+        self.side
+            .is_some_and(|w| x.x < r || x.x > w - r || x.y < r || x.y > w - r)
+            || (self.floor && x.z < r)
+    }
 }
 
 /// Contacts of one body with the box walls (SPEC §2). Returns (force,
@@ -68,21 +76,47 @@ pub fn wall_forces<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bool
     shear: &mut [V3; 5],
     dt: f64,
 ) -> (V3, V3) {
+    let (f, t, _, _) = wall_contacts::<N, T, DAMP, CLAMP>(walls, c, x, None, v, w, r, shear, dt);
+    (f, t)
+}
+
+/// [`wall_forces`], and with `book` = the body's position of the last step
+/// the walls' springs' quadrature error over the step (see
+/// `kernels::wall_switching`) for every plane it began or ended touching,
+/// in the same plane loop; last, whether the body is near a plane
+/// ([`Walls::near`]). A body near none returns at once: the caller
+/// accounts for the contacts it ended.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub fn wall_contacts<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bool>(
+    walls: &Walls,
+    c: &PairCoef,
+    x: &V3,
+    book: Option<&V3>,
+    v: &V3,
+    w: &V3,
+    r: f64,
+    shear: &mut [V3; 5],
+    dt: f64,
+) -> (V3, V3, f64, bool) {
     let mut f = V3::zeros();
     let mut t = V3::zeros();
     // Most bodies touch no wall: one cheap test before the plane loop.
-    let near = walls
-        .side
-        .is_some_and(|w| x.x < r || x.x > w - r || x.y < r || x.y > w - r)
-        || (walls.floor && x.z < r);
-    if !near {
+    if !walls.near(x, r) {
         if T::HISTORY {
             *shear = [V3::zeros(); 5];
         }
-        return (f, t);
+        return (f, t, 0.0, false);
     }
+    let mut e = 0.0;
     for &(slot, axis, pos, sign) in walls.planes() {
         let xi = r - sign * (x[axis] - pos);
+        if let Some(then) = book {
+            let then = r - sign * (then[axis] - pos);
+            if (then > 0.0) != (xi > 0.0) {
+                e += N::quadrature_error(c, then, xi);
+            }
+        }
         if xi <= 0.0 {
             if T::HISTORY {
                 shear[slot] = V3::zeros();
@@ -101,5 +135,5 @@ pub fn wall_forces<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bool
             t -= k.torque * r;
         }
     }
-    (f, t)
+    (f, t, e, true)
 }
