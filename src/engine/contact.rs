@@ -220,12 +220,8 @@ pub fn contact<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bool>(
     dt: f64,
 ) -> (V3, V3, f64) {
     let k = contact_parts::<N, T, DAMP, CLAMP>(c, xi, n, vc, shear, dt);
-    let p = match (DAMP, T::DISSIPATES) {
-        (false, false) => 0.0,
-        (false, true) => k.tangential_power,
-        (true, _) => k.normal_power + k.tangential_power,
-    };
-    (k.force, k.torque, p)
+    // Each power is zero where its model is absent.
+    (k.force, k.torque, k.normal_power + k.tangential_power)
 }
 
 /// What one contact does (see [`contact`]), its normal and tangential
