@@ -13,7 +13,7 @@ use cannonball::engine::preflight;
 use cannonball::engine::run::{Collect, EnergyBook, Instability, PhaseOutcome};
 use cannonball::engine::{StopReason, simulate};
 use cannonball::scenario::Params;
-use cannonball::scenario::params::{BodySpec, Limit, Material, Scheme, Tangential};
+use cannonball::scenario::params::{Limit, Scheme, Tangential};
 use common::*;
 
 fn tmp(tag: &str) -> PathBuf {
@@ -119,13 +119,7 @@ fn column_with(
     p.integrator.dt_limit_fraction = Some(fraction);
     p.output.sample_every = 1e-4;
     p.bodies = (0..10)
-        .map(|k| BodySpec {
-            pos: [0.2, 0.2, 0.5 * d + k as f64 * d],
-            vel: [0.0; 3],
-            diameter: d,
-            mass: m,
-            material: Material::Bead,
-        })
+        .map(|k| bead_spec([0.2, 0.2, 0.5 * d + k as f64 * d], [0.0; 3], d, m))
         .collect();
     set(&mut p);
     preflight::resolve_dt(&mut p).unwrap();
@@ -273,13 +267,7 @@ fn three_with(
             let below = 3 - i;
             let xi = below as f64 * m * g / k + deeper;
             z += if i == 0 { 0.5 * d - xi } else { d - xi };
-            BodySpec {
-                pos: [0.2, 0.2, z],
-                vel: [0.0; 3],
-                diameter: d,
-                mass: m,
-                material: Material::Bead,
-            }
+            bead_spec([0.2, 0.2, z], [0.0; 3], d, m)
         })
         .collect();
     set(&mut p);
@@ -570,17 +558,16 @@ fn box_run(scheme: Scheme, gamma: f64, dt: f64) -> Vec<cannonball::engine::Sampl
     for i in 0..3 {
         for j in 0..3 {
             for k in 0..3 {
-                p.bodies.push(BodySpec {
-                    pos: [
+                p.bodies.push(bead_spec(
+                    [
                         0.02 + 0.03 * i as f64,
                         0.02 + 0.03 * j as f64,
                         0.02 + 0.03 * k as f64,
                     ],
-                    vel: [2.0 * rnd(), 2.0 * rnd(), 2.0 * rnd()],
-                    diameter: 0.02,
-                    mass: 0.05,
-                    material: Material::Bead,
-                });
+                    [2.0 * rnd(), 2.0 * rnd(), 2.0 * rnd()],
+                    0.02,
+                    0.05,
+                ));
             }
         }
     }

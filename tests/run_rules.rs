@@ -9,6 +9,7 @@ use cannonball::engine::observe::Obs;
 use cannonball::engine::run::{Collect, EnergyBook, simulate};
 use cannonball::engine::world::EnergyRaw;
 use cannonball::scenario::params::{BodySpec, Material};
+use common::bead_spec;
 
 fn obs(ke: f64, pe: f64, el: f64) -> Obs {
     Obs {
@@ -133,13 +134,7 @@ fn an_unbounded_drop_counts_the_drop_seen_and_a_driven_wall_its_feed() {
 }
 
 fn spec(pos: [f64; 3], vel: [f64; 3]) -> BodySpec {
-    BodySpec {
-        pos,
-        vel,
-        diameter: 0.02,
-        mass: 0.1,
-        material: Material::Bead,
-    }
+    bead_spec(pos, vel, 0.02, 0.1)
 }
 
 #[test]

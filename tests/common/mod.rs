@@ -4,7 +4,7 @@
 use cannonball::engine::world::{Model, World};
 use cannonball::engine::{BodyInit, V3};
 use cannonball::scenario::Params;
-use cannonball::scenario::params::{Material, Scheme};
+use cannonball::scenario::params::{BodySpec, Material, Scheme};
 
 /// Parameters of a bare scene: no gravity, no box, no ball, no settle.
 pub fn bare() -> Params {
@@ -25,6 +25,17 @@ pub fn bead(id: u32, pos: [f64; 3], vel: [f64; 3], d: f64, m: f64) -> BodyInit {
         vel: V3::from(vel),
         omega: V3::zeros(),
         radius: 0.5 * d,
+        mass: m,
+        material: Material::Bead,
+    }
+}
+
+/// A bead of a scenario's `bodies` list (diameter `d`, mass `m`).
+pub fn bead_spec(pos: [f64; 3], vel: [f64; 3], d: f64, m: f64) -> BodySpec {
+    BodySpec {
+        pos,
+        vel,
+        diameter: d,
         mass: m,
         material: Material::Bead,
     }
