@@ -331,29 +331,47 @@ macro_rules! region_body {
                     } else {
                         &mut dummy
                     };
-                    let book = (wall_book && !$init).then_some(&x_old);
-                    let (e, near_now);
-                    (fw, tw, e, near_now) = wall_contacts::<N, T, DAMP, CLAMP>(
-                        &walls, &cw, pos, book, vpi, &wpi, radius[i], shear, dt,
-                    );
-                    f += fw;
-                    tq += tw;
                     if wall_book && !$init {
-                        // Near no plane now: the contacts it ended, if it
-                        // was near one then.
-                        let near_then = !near_now && walls.near(&x_old, radius[i]);
-                        let e = if near_then {
-                            wall_switching::<N>(&walls, &cw, &x_old, pos, radius[i])
-                        } else {
-                            e
-                        };
-                        if e != 0.0 {
-                            unsafe {
-                                *work.at(i) -= e;
-                                *wwork.at(i) -= e;
+                        // Near a plane now or then: one test for both ends
+                        // (most bodies are near none at either).
+                        touched = walls.near_either(pos, &x_old, radius[i]);
+                        if touched {
+                            let (e, near_now);
+                            (fw, tw, e, near_now) = wall_contacts::<N, T, DAMP, CLAMP>(
+                                &walls,
+                                &cw,
+                                pos,
+                                Some(&x_old),
+                                vpi,
+                                &wpi,
+                                radius[i],
+                                shear,
+                                dt,
+                            );
+                            f += fw;
+                            tq += tw;
+                            // Near no plane now: the contacts it ended.
+                            let e = if near_now {
+                                e
+                            } else {
+                                wall_switching::<N>(&walls, &cw, &x_old, pos, radius[i])
+                            };
+                            if e != 0.0 {
+                                unsafe {
+                                    *work.at(i) -= e;
+                                    *wwork.at(i) -= e;
+                                }
                             }
+                        } else if T::HISTORY {
+                            // What `wall_contacts` does for a body near none.
+                            *shear = [V3::zeros(); 5];
                         }
-                        touched = near_now || near_then;
+                    } else {
+                        (fw, tw, _, _) = wall_contacts::<N, T, DAMP, CLAMP>(
+                            &walls, &cw, pos, None, vpi, &wpi, radius[i], shear, dt,
+                        );
+                        f += fw;
+                        tq += tw;
                     }
                 }
                 let a_new = f * inv_mass[i] + g;
@@ -379,22 +397,30 @@ macro_rules! region_body {
                         // taken, trapezoidal on the displacement (and, when
                         // rotating, on the mean spin): exact for the
                         // scheme's own discrete energy, sign friction
-                        // included (see `World::energy_raw`).
-                        let dx = *pos - x_old;
+                        // included (see `World::observe_energy`). Where the
+                        // scheme leaves x(t) as it is, the translation's
+                        // part is summed telescoped, ½ F(t)·(x(t+dt) −
+                        // x(t−dt)), its open end taken off where it is read
+                        // (`World::bead_work`): no last-step force to rebuild.
                         let rot = if T::ROTATION {
                             (w_old + *w.at(i)) * (0.5 * dt)
                         } else {
                             V3::zeros()
                         };
-                        if !$init {
+                        let mut wk = 0.0;
+                        if !S::CORRECTS_X {
+                            let back = if $init { *pos } else { x_old };
+                            wk = 0.5 * f.dot(&(xni - back));
+                        } else if !$init {
                             let f_old = (a_old - g) * mass[i];
-                            let mut wk = 0.5 * (f_old + f).dot(&dx);
-                            if T::ROTATION {
-                                wk += 0.5 * (al_old / inv_inertia[i] + tq).dot(&rot);
-                            }
-                            *work.at(i) += wk;
+                            wk = 0.5 * (f_old + f).dot(&(*pos - x_old));
                         }
+                        if T::ROTATION && !$init {
+                            wk += 0.5 * (al_old / inv_inertia[i] + tq).dot(&rot);
+                        }
+                        *work.at(i) += wk;
                         if wall_book && touched {
+                            let dx = *pos - x_old;
                             let fo = *wf.at(i);
                             let to = if T::ROTATION { *wt.at(i) } else { V3::zeros() };
                             if !$init {

@@ -58,6 +58,19 @@ impl Walls {
             .is_some_and(|w| x.x < r || x.x > w - r || x.y < r || x.y > w - r)
             || (self.floor && x.z < r)
     }
+
+    /// `near(a, r) || near(b, r)` in one test without branches: on the
+    /// least and greatest coordinates of the two (the energy book asks
+    /// whether a body was near a plane at either end of its step).
+    #[inline(always)]
+    pub fn near_either(&self, a: &V3, b: &V3, r: f64) -> bool {
+        let (lo, hi) = (a.inf(b), a.sup(b));
+        let side = match self.side {
+            Some(w) => (lo.x < r) | (hi.x > w - r) | (lo.y < r) | (hi.y > w - r),
+            None => false,
+        };
+        side | (self.floor & (lo.z < r))
+    }
 }
 
 /// Contacts of one body with the box walls (SPEC §2). Returns (force,

@@ -164,6 +164,10 @@ pub struct Needs {
     /// The scheme overwrites the position the work needs before the work
     /// is counted: keep the last step's displacement (the study's scheme).
     pub last_step: bool,
+    /// The beads' contact work is summed telescoped, ½ F(t)·(x(t+dt) −
+    /// x(t−dt)) per step, and its open end taken off where it is read
+    /// (schemes that do not correct positions; see the gather pass).
+    pub telescoped: bool,
 }
 
 impl Needs {
@@ -177,6 +181,7 @@ impl Needs {
             hist: S::HIST,
             spin_hist: if T::ROTATION { S::SPIN_HIST } else { 0 },
             last_step: false,
+            telescoped: (damped || T::DISSIPATES) && !S::CORRECTS_X,
         }
     }
     fn layout(&self) -> Layout {
@@ -650,12 +655,31 @@ impl World {
         };
         let raw = EnergyRaw {
             dissipates: self.needs.dissipation,
-            work: Bodies::total(&b.work) + Bodies::total(&lg.work),
+            work: self.bead_work() + Bodies::total(&lg.work),
             wall_work: Bodies::total(&b.wall_work) + Bodies::total(&lg.wall_work),
             dashpot: Bodies::total(&b.dashpot) + Bodies::total(&lg.dashpot),
             elastic_walls,
         };
         (obs, raw)
+    }
+
+    /// The contacts' work on the beads since the world was made [J]. Where
+    /// it is summed telescoped (`Needs::telescoped`), each step adds
+    /// ½ F(t)·(x(t+dt) − x(t−dt)), the start ½ F(0)·(x(dt) − x(0)): that is
+    /// the trapezoid ½ (F(t−dt) + F(t))·(x(t) − x(t−dt)) summed up to now,
+    /// plus the open end ½ F(t)·(x(t+dt) − x(t)), taken off here (F from
+    /// the stored acceleration, x(t+dt) the prediction in `xn`). One dot
+    /// product per body and step fewer than the trapezoid in the hot loop.
+    fn bead_work(&self) -> f64 {
+        let b = &self.beads;
+        let mut w = Bodies::total(&b.work);
+        if self.needs.telescoped {
+            let g = self.model.gravity.unwrap_or_else(V3::zeros);
+            for i in 0..b.len() {
+                w -= 0.5 * ((b.a[i] - g) * b.mass[i]).dot(&(b.xn[i] - b.x[i]));
+            }
+        }
+        w
     }
 
     /// The largest drop of potential energy the bodies can make from where

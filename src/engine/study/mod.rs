@@ -59,6 +59,7 @@ pub const NEEDS: Needs = Needs {
     hist: 1,
     spin_hist: 0,
     last_step: true,
+    telescoped: false,
 };
 
 /// Escape beyond this many box sides in x or y (the study's bounds check).
