@@ -668,8 +668,8 @@ impl World {
     /// ½ F(t)·(x(t+dt) − x(t−dt)), the start ½ F(0)·(x(dt) − x(0)): that is
     /// the trapezoid ½ (F(t−dt) + F(t))·(x(t) − x(t−dt)) summed up to now,
     /// plus the open end ½ F(t)·(x(t+dt) − x(t)), taken off here (F from
-    /// the stored acceleration, x(t+dt) the prediction in `xn`). One dot
-    /// product per body and step fewer than the trapezoid in the hot loop.
+    /// the stored acceleration, x(t+dt) the prediction in `xn`). So the hot
+    /// loop no longer rebuilds the last step's force (a_old − g)·m.
     fn bead_work(&self) -> f64 {
         let b = &self.beads;
         let mut w = Bodies::total(&b.work);
