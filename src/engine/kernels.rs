@@ -331,28 +331,25 @@ macro_rules! region_body {
                     } else {
                         &mut dummy
                     };
-                    // Near a plane now or then: one test for both ends
-                    // (most bodies are near none at either).
-                    let book = wall_book && !$init;
-                    if book {
+                    if wall_book && !$init {
+                        // Near a plane now or then: one test for both ends
+                        // (most bodies are near none at either).
                         touched = walls.near_either(pos, &x_old, radius[i]);
-                    }
-                    if !book || touched {
-                        let (e, near_now);
-                        (fw, tw, e, near_now) = wall_contacts::<N, T, DAMP, CLAMP>(
-                            &walls,
-                            &cw,
-                            pos,
-                            book.then_some(&x_old),
-                            vpi,
-                            &wpi,
-                            radius[i],
-                            shear,
-                            dt,
-                        );
-                        f += fw;
-                        tq += tw;
-                        if book {
+                        if touched {
+                            let (e, near_now);
+                            (fw, tw, e, near_now) = wall_contacts::<N, T, DAMP, CLAMP>(
+                                &walls,
+                                &cw,
+                                pos,
+                                Some(&x_old),
+                                vpi,
+                                &wpi,
+                                radius[i],
+                                shear,
+                                dt,
+                            );
+                            f += fw;
+                            tq += tw;
                             // Near no plane now: the contacts it ended.
                             let e = if near_now {
                                 e
@@ -365,10 +362,16 @@ macro_rules! region_body {
                                     *wwork.at(i) -= e;
                                 }
                             }
+                        } else if T::HISTORY {
+                            // What `wall_contacts` does for a body near none.
+                            *shear = [V3::zeros(); 5];
                         }
-                    } else if T::HISTORY {
-                        // What `wall_contacts` does for a body near none.
-                        *shear = [V3::zeros(); 5];
+                    } else {
+                        (fw, tw, _, _) = wall_contacts::<N, T, DAMP, CLAMP>(
+                            &walls, &cw, pos, None, vpi, &wpi, radius[i], shear, dt,
+                        );
+                        f += fw;
+                        tq += tw;
                     }
                 }
                 let a_new = f * inv_mass[i] + g;
