@@ -153,6 +153,9 @@ macro_rules! region_body {
         let pair = |range: Range<usize>| {
             let mut dummy = V3::zeros();
             let (lo, hi) = (range.start, range.end);
+            // Bounds the compiler can see: no check per bead below.
+            let radius = &radius[..hi];
+            let start = if hi > lo { &nl.start[..hi + 1] } else { &[] };
             for i in range {
                 let (xi, ri) = (unsafe { *xs.get(i) }, radius[i]);
                 let vi = unsafe { *vp.get(i) };
@@ -162,12 +165,15 @@ macro_rules! region_body {
                 // The springs' quadrature error of the contacts that began
                 // or ended this step (see `switching`).
                 let mut e_i = 0.0;
-                for k in nl.start[i] as usize..nl.start[i + 1] as usize {
-                    let j = nl.nbr[k] as usize;
+                for k in start[i] as usize..start[i + 1] as usize {
+                    // SAFETY: the list's slots of bead i are in bounds of
+                    // its arrays, and its beads of the scene's (`VerletList::build`).
+                    let j = unsafe { ld(&nl.nbr, k) } as usize;
                     let d = xi - unsafe { *xs.get(j) };
                     let r2 = d.norm_squared();
-                    let rs = ri + radius[j];
-                    let slot = nl.rev_slot[k] as usize;
+                    let rj = unsafe { ld(radius, j) };
+                    let rs = ri + rj;
+                    let slot = unsafe { ld(&nl.rev_slot, k) } as usize;
                     let f = unsafe { fp.at(slot) };
                     // The slot still holds the last step's force: zero
                     // when the pair was apart (or the slot is fresh).
@@ -189,7 +195,7 @@ macro_rules! region_body {
                     let nrm = d * (1.0 / r);
                     let mut vc = vi - unsafe { *vp.get(j) };
                     if T::ROTATION {
-                        vc -= unsafe { *wp.get(i) * ri + *wp.get(j) * radius[j] }.cross(&nrm);
+                        vc -= unsafe { *wp.get(i) * ri + *wp.get(j) * rj }.cross(&nrm);
                     }
                     let shear = if T::HISTORY {
                         unsafe { sp.at(k) }
@@ -295,11 +301,19 @@ macro_rules! region_body {
         let gather = |range: Range<usize>| -> f64 {
             let mut dummy = [V3::zeros(); 5];
             let mut maxd2 = 0.0f64;
+            // Bounds the compiler can see: no check per bead below.
+            let e = range.end;
+            let (radius, mass, inv_mass) = (&radius[..e], &mass[..e], &inv_mass[..e]);
+            let rev_start = if e > range.start {
+                &nl.rev_start[..e + 1]
+            } else {
+                &[]
+            };
             for i in range {
                 // Own pairs first (summed in the pair pass), then the
                 // pairs where this bead is second, in ascending pair order.
                 let mut f = unsafe { *fo.get(i) };
-                let rev = nl.rev_start[i] as usize..nl.rev_start[i + 1] as usize;
+                let rev = rev_start[i] as usize..rev_start[i + 1] as usize;
                 for m in rev.clone() {
                     f -= unsafe { *fp.get(m) };
                 }
@@ -332,14 +346,16 @@ macro_rules! region_body {
                         &mut dummy
                     };
                     if wall_book && !$init {
-                        // Near a plane now or then: one test for both ends
-                        // (most bodies are near none at either).
+                        // The planes near now or then: one test for both
+                        // ends (most bodies are near none at either).
                         touched = walls.near_either(pos, &x_old, radius[i]);
                         if touched {
-                            let (e, near_now);
-                            (fw, tw, e, near_now) = wall_contacts::<N, T, DAMP, CLAMP>(
+                            let mask = walls.near_mask_either(pos, &x_old, radius[i]);
+                            let e;
+                            (fw, tw, e) = wall_contacts::<N, T, DAMP, CLAMP>(
                                 &walls,
                                 &cw,
+                                mask,
                                 pos,
                                 Some(&x_old),
                                 vpi,
@@ -350,12 +366,6 @@ macro_rules! region_body {
                             );
                             f += fw;
                             tq += tw;
-                            // Near no plane now: the contacts it ended.
-                            let e = if near_now {
-                                e
-                            } else {
-                                wall_switching::<N>(&walls, &cw, &x_old, pos, radius[i])
-                            };
                             if e != 0.0 {
                                 unsafe {
                                     *work.at(i) -= e;
@@ -367,8 +377,13 @@ macro_rules! region_body {
                             *shear = [V3::zeros(); 5];
                         }
                     } else {
-                        (fw, tw, _, _) = wall_contacts::<N, T, DAMP, CLAMP>(
-                            &walls, &cw, pos, None, vpi, &wpi, radius[i], shear, dt,
+                        let mask = if walls.near(pos, radius[i]) {
+                            walls.near_mask(pos, radius[i])
+                        } else {
+                            0
+                        };
+                        (fw, tw, _) = wall_contacts::<N, T, DAMP, CLAMP>(
+                            &walls, &cw, mask, pos, None, vpi, &wpi, radius[i], shear, dt,
                         );
                         f += fw;
                         tq += tw;
@@ -479,16 +494,22 @@ impl World {
         &mut self,
         init: bool,
     ) -> f64 {
-        if self.model.simd {
+        if init {
+            // One step of a run: the baseline build is enough (same
+            // results as the AVX2 one), and every later step carries no
+            // test of `init`.
+            self.region_base::<N, T, S, DAMP, CLAMP, true>()
+        } else if self.model.simd {
             // SAFETY: `simd` is set only when the CPU has AVX2 and FMA.
-            unsafe { self.region_avx2::<N, T, S, DAMP, CLAMP>(init) }
+            unsafe { self.region_avx2::<N, T, S, DAMP, CLAMP>() }
         } else {
-            self.region_base::<N, T, S, DAMP, CLAMP>(init)
+            self.region_base::<N, T, S, DAMP, CLAMP, false>()
         }
     }
 
     /// The region compiled for AVX2 (same arithmetic, same results: no
-    /// contraction into fused multiply-adds is allowed).
+    /// contraction into fused multiply-adds is allowed), for every step but
+    /// a run's first.
     #[target_feature(enable = "avx2,fma")]
     unsafe fn region_avx2<
         N: Normal,
@@ -498,17 +519,37 @@ impl World {
         const CLAMP: bool,
     >(
         &mut self,
-        init: bool,
     ) -> f64 {
-        region_body!(self, init)
+        region_body!(self, false)
     }
 
-    fn region_base<N: Normal, T: Tangential, S: Scheme, const DAMP: bool, const CLAMP: bool>(
+    fn region_base<
+        N: Normal,
+        T: Tangential,
+        S: Scheme,
+        const DAMP: bool,
+        const CLAMP: bool,
+        const INIT: bool,
+    >(
         &mut self,
-        init: bool,
     ) -> f64 {
-        region_body!(self, init)
+        region_body!(self, INIT)
     }
+}
+
+/// `s[i]` without the bounds check (checked in unit-test builds, as `Ptr`).
+///
+/// # Safety
+/// `i < s.len()`.
+#[inline(always)]
+unsafe fn ld<T: Copy>(s: &[T], i: usize) -> T {
+    if cfg!(test) {
+        assert!(i < s.len(), "index {i} out of a list of {}", s.len());
+    } else {
+        debug_assert!(i < s.len());
+    }
+    // SAFETY: in bounds (caller; checked in test builds).
+    unsafe { *s.get_unchecked(i) }
 }
 
 /// Whether any component of `v` is non-zero (`v != V3::zeros()`; ±0 are
@@ -540,26 +581,4 @@ fn switching<N: Normal>(
     // writes it after the barrier); i and j are beads of the list.
     let then = rs - unsafe { *xn.get(i) - *xn.get(j) }.norm();
     N::quadrature_error(c, then, xi_now)
-}
-
-/// The walls' springs' quadrature error for a body that moved from
-/// `x_then` to `x_now` (see [`switching`]): one term per plane it began or
-/// ended touching.
-#[inline(always)]
-fn wall_switching<N: Normal>(
-    walls: &super::walls::Walls,
-    c: &super::contact::PairCoef,
-    x_then: &V3,
-    x_now: &V3,
-    r: f64,
-) -> f64 {
-    let mut e = 0.0;
-    for &(_, axis, pos, sign) in walls.planes() {
-        let then = r - sign * (x_then[axis] - pos);
-        let now = r - sign * (x_now[axis] - pos);
-        if (then > 0.0) != (now > 0.0) {
-            e += N::quadrature_error(c, then, now);
-        }
-    }
-    e
 }

@@ -14,6 +14,9 @@ pub struct Walls {
     /// The planes as (history slot, axis, position, inward sign), resolved once.
     planes: [(usize, usize, f64, f64); 5],
     count: usize,
+    /// (axis, position, inward sign) by history slot (the bits of a near
+    /// mask); unused slots are never in a mask.
+    by_slot: [(usize, f64, f64); 5],
 }
 
 impl Walls {
@@ -35,11 +38,16 @@ impl Walls {
             planes[count] = (4, 2, 0.0, 1.0);
             count += 1;
         }
+        let mut by_slot = [(0, 0.0, 0.0); 5];
+        for &(slot, axis, pos, sign) in &planes[..count] {
+            by_slot[slot] = (axis, pos, sign);
+        }
         Walls {
             side,
             floor,
             planes,
             count,
+            by_slot,
         }
     }
     /// Planes as (slot, axis, position, inward sign).
@@ -50,18 +58,27 @@ impl Walls {
     pub fn any(&self) -> bool {
         self.count > 0
     }
-    /// Whether a body of radius `r` at `x` may touch a plane: one cheap
-    /// test before the plane loop (a body it passes over touches none).
+    /// The planes a body of radius `r` at `x` may touch, as a mask of
+    /// their history slots (bit s: the plane of slot s): one cheap test per
+    /// plane, no branches, before the plane loop (most bodies touch none).
     #[inline(always)]
-    pub fn near(&self, x: &V3, r: f64) -> bool {
-        self.side
-            .is_some_and(|w| x.x < r || x.x > w - r || x.y < r || x.y > w - r)
-            || (self.floor && x.z < r)
+    pub fn near_mask(&self, x: &V3, r: f64) -> u8 {
+        self.mask_between(x, x, r)
     }
 
-    /// `near(a, r) || near(b, r)` in one test without branches: on the
-    /// least and greatest coordinates of the two (the energy book asks
-    /// whether a body was near a plane at either end of its step).
+    /// The planes a body may touch at either end of its step, at `a` or at
+    /// `b` ([`Walls::near_mask`] of both, or-ed), in one test on the least
+    /// and greatest coordinates of the two (the energy book asks for both
+    /// ends).
+    #[inline(always)]
+    pub fn near_mask_either(&self, a: &V3, b: &V3, r: f64) -> u8 {
+        self.mask_between(&a.inf(b), &a.sup(b), r)
+    }
+
+    /// `near_mask_either(a, b, r) != 0`, cheaper: most bodies are near no
+    /// plane at either end, and this test rules them out before any mask
+    /// is built. On the least and greatest coordinates of the two (fewer
+    /// instructions under callgrind than two tests of one position).
     #[inline(always)]
     pub fn near_either(&self, a: &V3, b: &V3, r: f64) -> bool {
         let (lo, hi) = (a.inf(b), a.sup(b));
@@ -70,6 +87,26 @@ impl Walls {
             None => false,
         };
         side | (self.floor & (lo.z < r))
+    }
+
+    /// `near_mask(x, r) != 0`, cheaper (see [`Walls::near_either`]).
+    #[inline(always)]
+    pub fn near(&self, x: &V3, r: f64) -> bool {
+        self.near_either(x, x, r)
+    }
+
+    #[inline(always)]
+    fn mask_between(&self, lo: &V3, hi: &V3, r: f64) -> u8 {
+        let side = match self.side {
+            Some(w) => {
+                (lo.x < r) as u8
+                    | ((hi.x > w - r) as u8) << 1
+                    | ((lo.y < r) as u8) << 2
+                    | ((hi.y > w - r) as u8) << 3
+            }
+            None => 0,
+        };
+        side | ((self.floor & (lo.z < r)) as u8) << 4
     }
 }
 
@@ -89,21 +126,27 @@ pub fn wall_forces<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bool
     shear: &mut [V3; 5],
     dt: f64,
 ) -> (V3, V3) {
-    let (f, t, _, _) = wall_contacts::<N, T, DAMP, CLAMP>(walls, c, x, None, v, w, r, shear, dt);
+    let mask = if walls.near(x, r) {
+        walls.near_mask(x, r)
+    } else {
+        0
+    };
+    let (f, t, _) = wall_contacts::<N, T, DAMP, CLAMP>(walls, c, mask, x, None, v, w, r, shear, dt);
     (f, t)
 }
 
-/// [`wall_forces`], and with `book` = the body's position of the last step
-/// the walls' springs' quadrature error over the step (see
-/// `kernels::wall_switching`) for every plane it began or ended touching,
-/// in the same plane loop; last, whether the body is near a plane
-/// ([`Walls::near`]). A body near none returns at once: the caller
-/// accounts for the contacts it ended.
+/// [`wall_forces`] on the planes of `mask` ([`Walls::near_mask`]; the
+/// history of every other plane is zeroed), and with `book` = the body's
+/// position of the last step the walls' springs' quadrature error over the
+/// step (see `kernels::switching`) for every plane it began or ended
+/// touching, in the same plane loop: `mask` then holds the planes near at
+/// either end ([`Walls::near_mask_either`]).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub fn wall_contacts<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bool>(
     walls: &Walls,
     c: &PairCoef,
+    mask: u8,
     x: &V3,
     book: Option<&V3>,
     v: &V3,
@@ -111,18 +154,23 @@ pub fn wall_contacts<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bo
     r: f64,
     shear: &mut [V3; 5],
     dt: f64,
-) -> (V3, V3, f64, bool) {
+) -> (V3, V3, f64) {
     let mut f = V3::zeros();
     let mut t = V3::zeros();
-    // Most bodies touch no wall: one cheap test before the plane loop.
-    if !walls.near(x, r) {
-        if T::HISTORY {
-            *shear = [V3::zeros(); 5];
+    if T::HISTORY {
+        for (slot, s) in shear.iter_mut().enumerate() {
+            if mask & (1 << slot) == 0 {
+                *s = V3::zeros();
+            }
         }
-        return (f, t, 0.0, false);
     }
     let mut e = 0.0;
-    for &(slot, axis, pos, sign) in walls.planes() {
+    // The near planes in slot order (the order of `Walls::planes`).
+    let mut m = mask;
+    while m != 0 {
+        let slot = m.trailing_zeros() as usize;
+        m &= m - 1;
+        let (axis, pos, sign) = walls.by_slot[slot];
         let xi = r - sign * (x[axis] - pos);
         if let Some(then) = book {
             let then = r - sign * (then[axis] - pos);
@@ -148,5 +196,5 @@ pub fn wall_contacts<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bo
             t -= k.torque * r;
         }
     }
-    (f, t, e, true)
+    (f, t, e)
 }
