@@ -95,6 +95,7 @@ macro_rules! region_body {
         let threads = $s.threads();
         let n = $s.beads.len();
         let nl = &$s.nl;
+        let wall_near = &$s.wall_near[..];
         let x_ref = &nl.x_ref;
         let (cand, cand_start) = (&$s.cand, &$s.cand_start);
         let lg = &$s.large;
@@ -345,7 +346,14 @@ macro_rules! region_body {
                     } else {
                         &mut dummy
                     };
-                    if wall_book && !$init {
+                    // SAFETY: `wall_near` has a flag per bead whenever there
+                    // are walls (marked at every list build).
+                    if !$init && !unsafe { ld(wall_near, i) } {
+                        // Near no plane until the next list build.
+                        if T::HISTORY {
+                            *shear = [V3::zeros(); 5];
+                        }
+                    } else if wall_book && !$init {
                         // The planes near now or then: one test for both
                         // ends (most bodies are near none at either).
                         touched = walls.near_either(pos, &x_old, radius[i]);

@@ -331,6 +331,7 @@ impl World {
         let x_ref = v3s(&s.x_ref);
         w.nl.build(&x_ref, &w.beads.radius, None);
         w.nl.builds = s.nl_builds;
+        w.mark_wall_near();
         let np = w.nl.pairs();
         w.fpair.resize(np, V3::zeros());
         if w.needs.rotation {

@@ -289,6 +289,11 @@ pub struct World {
     pub(super) large_t: Vec<V3>,
     /// Each large body's wall force and torque of the current step.
     pub(super) large_wall: Vec<(V3, V3)>,
+    /// Per bead, whether it may touch a wall before the next list build
+    /// (see [`World::mark_wall_near`]): the gather tests the planes for
+    /// these only. Empty in a scene without walls (and under the study's
+    /// kernels, which test every bead).
+    pub(super) wall_near: Vec<bool>,
     /// Chunks of the two parallel passes, balanced by the pairs each bead
     /// handles; re-planned when the lists or the thread count change. They
     /// change the schedule only, never a result.
@@ -353,6 +358,7 @@ impl World {
             large_f: vec![V3::zeros(); nl_],
             large_t: vec![V3::zeros(); nl_],
             large_wall: vec![(V3::zeros(), V3::zeros()); nl_],
+            wall_near: Vec::new(),
             sched: Schedule::default(),
         }
     }
@@ -468,6 +474,7 @@ impl World {
             if T::ROTATION {
                 self.tpair.resize(np, V3::zeros());
             }
+            self.mark_wall_near();
             self.list_dirty = false;
             self.counters.list_builds += 1;
             cand_dirty = true;
@@ -489,6 +496,26 @@ impl World {
                 self.counters.large_s += t.elapsed().as_secs_f64();
             }
         }
+    }
+
+    /// Mark the beads that may touch a wall before the next list build:
+    /// a plane within R + skin of the bead at the build (`x_ref`), now
+    /// (`x`) or at its last position (`xn`, the older end of the next
+    /// step). Until the next build every position a step uses is within
+    /// skin/2 of `x_ref` (the list's own guarantee, which its pairs rely
+    /// on), so an unmarked bead is near no plane at either end of any
+    /// step: the gather skips its plane test, the result unchanged.
+    pub(super) fn mark_wall_near(&mut self) {
+        let walls = self.model.walls;
+        if !walls.any() {
+            return;
+        }
+        let (b, skin) = (&self.beads, self.model.skin);
+        self.wall_near.clear();
+        self.wall_near.extend((0..b.len()).map(|i| {
+            let (x, xn, r) = (&self.nl.x_ref[i], &b.xn[i], b.radius[i] + skin);
+            walls.near_either(x, &b.x[i], r) || walls.near_either(x, xn, r)
+        }));
     }
 
     /// Threads a step may use: the current rayon pool, or one below
