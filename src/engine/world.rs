@@ -850,4 +850,48 @@ mod tests {
             }
         }
     }
+
+    /// A bead headed for a side wall from a gap smaller than half the skin
+    /// touches it before the list is rebuilt: the gather tests the walls
+    /// only for beads marked at the build (`mark_wall_near`), so this one
+    /// must be marked, and bounce as off any wall (its overlap about
+    /// v₀/ω₀ = 1e-4 m, its speed back no more than it came in with).
+    #[test]
+    fn a_bead_reaching_a_wall_between_list_builds_bounces_off_it() {
+        use crate::scenario::params::Material;
+        let p = Params::default();
+        let (r, m, v0) = (0.0075, 0.085, 0.5);
+        let bead = BodyInit {
+            id: 0,
+            pos: V3::new(r + p.neighbor.skin / 4.0, 0.2, 0.2),
+            vel: V3::new(-v0, 0.0, 0.0),
+            omega: V3::zeros(),
+            radius: r,
+            mass: m,
+            material: Material::Bead,
+        };
+        let mut w = World::new(Model::from_params(&p), &[bead]);
+        let (mut min_x, mut builds_at_touch) = (f64::MAX, None);
+        for _ in 0..400 {
+            w.step();
+            min_x = min_x.min(w.beads.x[0].x);
+            if min_x < r && builds_at_touch.is_none() {
+                builds_at_touch = Some(w.list_stats().1);
+            }
+        }
+        assert_eq!(
+            builds_at_touch,
+            Some(1),
+            "touched after the first build only"
+        );
+        let omega0 = (p.wall.kn / m).sqrt();
+        assert!(
+            r - min_x < 2.0 * v0 / omega0,
+            "overlap {:.3e} m, closed form {:.3e} m",
+            r - min_x,
+            v0 / omega0
+        );
+        let vx = w.beads.v[0].x;
+        assert!(vx > 0.0 && vx <= v0, "speed back {vx} m/s (in: {v0})");
+    }
 }
