@@ -303,15 +303,37 @@ fn series_bits(dir: &Path) -> String {
     bits(&store::samples_from_frame(&df).unwrap())
 }
 
+/// How the checkpointed run's `--out` folder is typed: as an absolute
+/// path, or relative to the folder the run is started in.
+#[derive(Clone, Copy, Debug)]
+enum Out {
+    Absolute,
+    /// `ckpt`, from the folder it is in.
+    Bare,
+    /// `./ckpt`.
+    DotSlash,
+    /// `../ckpt`, from a folder beside it.
+    DotDot,
+}
+
 /// Run `quick.toml` with `sets`, SIGKILL it once it has written a
-/// checkpoint in the shot, run it again: it continues from the checkpoint,
-/// and its series, meta and files equal the uninterrupted run's.
-fn kill_and_continue(tag: &str, sets: &[&str]) {
+/// checkpoint in the shot, run it again the same way (`--out` typed as
+/// `form` says): it continues from the checkpoint, and its series, meta and
+/// files equal the uninterrupted run's.
+fn kill_and_continue(tag: &str, sets: &[&str], form: Out) {
     let d = tmp(tag);
     let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/quick.toml");
+    let beside = d.join("beside");
+    std::fs::create_dir_all(&beside).unwrap();
     let args = |out: &Path, ckpt: bool| {
         let mut c = bin();
-        c.arg("run").arg(scenario).arg("--out").arg(out);
+        c.arg("run").arg(scenario).arg("--out");
+        match (ckpt, form) {
+            (false, _) | (true, Out::Absolute) => c.arg(out),
+            (true, Out::Bare) => c.current_dir(&d).arg("ckpt"),
+            (true, Out::DotSlash) => c.current_dir(&d).arg("./ckpt"),
+            (true, Out::DotDot) => c.current_dir(&beside).arg("../ckpt"),
+        };
         c.args(["-j", "1"]);
         for s in sets {
             c.args(["--set", s]);
@@ -365,6 +387,12 @@ fn kill_and_continue(tag: &str, sets: &[&str]) {
     assert!(!out.exists(), "the killed run was stored");
     let left = partials(&out);
     assert_eq!(left.len(), 1, "{left:?}");
+    // A second killed writer's leftover (this host, a pid that no process
+    // can have): the continued run must clear it too.
+    let name = left[0].file_name().unwrap().to_str().unwrap();
+    let host = name.rsplitn(3, '-').nth(2).unwrap();
+    std::fs::create_dir(left[0].with_file_name(format!("{host}-4194399-0"))).unwrap();
+    assert_eq!(partials(&out).len(), 2);
     let o = args(&out, true).output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success() || o.status.code() == Some(1), "{err}");
@@ -373,7 +401,8 @@ fn kill_and_continue(tag: &str, sets: &[&str]) {
         "{err}"
     );
     assert!(out.join("meta.json").exists(), "{err}");
-    // The folder it continued from was this host's, its writer dead: gone.
+    // The folder it continued from and the other leftover were this
+    // host's, their writers dead: gone.
     assert!(partials(&out).is_empty(), "{:?}", partials(&out));
     assert!(!out.join(checkpoint::FILE).exists());
     assert_eq!(series_bits(&out), series_bits(&plain), "series differ");
@@ -400,6 +429,7 @@ fn a_killed_beeman_run_with_friction_continues_bit_identically() {
             "contact.tangential=\"coulomb\"",
             "output.trajectory_every=0.01",
         ],
+        Out::Absolute,
     );
 }
 
@@ -411,5 +441,20 @@ fn a_killed_gear_run_with_friction_continues_bit_identically() {
             "integrator.scheme=\"gear\"",
             "contact.tangential=\"coulomb\"",
         ],
+        Out::Absolute,
     );
+}
+
+/// The forms a user types: `--out part` once started over and left the
+/// killed run's partial folder behind (the parent of a bare name is the
+/// empty path, where no partial folder was looked for).
+#[test]
+fn a_killed_run_continues_whatever_form_its_out_folder_is_typed_in() {
+    for (tag, form) in [
+        ("bare", Out::Bare),
+        ("dotslash", Out::DotSlash),
+        ("dotdot", Out::DotDot),
+    ] {
+        kill_and_continue(tag, &[], form);
+    }
 }

@@ -109,7 +109,7 @@ pub struct Found {
 /// `dest`, in any partial folder of its id; `say` hears why others were
 /// passed over.
 pub fn find(p: &Params, dest: &Path, say: &mut dyn FnMut(String)) -> Option<Found> {
-    let parent = dest.parent()?;
+    let parent = store::parent_dir(dest);
     let name = dest.file_name()?.to_str()?;
     let (id, config) = (store::run_id(p), config_hash(p));
     let mut best: Option<Found> = None;

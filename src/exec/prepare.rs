@@ -409,7 +409,7 @@ pub(super) fn write_sweep_json(job: &Job, plan: &Plan, wall: Option<f64>) -> Res
 /// Move a stored run aside (never deleted): `runs/.<id>.old-<unix>-<n>`.
 fn move_aside(dir: &Path) -> Result<(), ExecError> {
     let name = dir.file_name().and_then(|n| n.to_str()).unwrap_or("run");
-    let parent = dir.parent().unwrap_or(Path::new("."));
+    let parent = store::parent_dir(dir);
     for n in 0.. {
         let to = parent.join(format!(".{name}.old-{}-{n}", store::now_unix()));
         if !to.exists() {

@@ -266,9 +266,8 @@ pub fn run_to_dir_with(
             writer.commit()?;
             // Partial folders of this run left on this host by writers now
             // gone (with the checkpoints this run may have started from).
-            if let Some(dir) = dest.parent() {
-                super::clean_stale(dir, dest.file_name().and_then(|n| n.to_str()));
-            }
+            let name = dest.file_name().and_then(|n| n.to_str());
+            super::clean_stale(store::parent_dir(dest), name);
             Ok(meta)
         }
         Err(e) => {

@@ -295,7 +295,7 @@ impl RunWriter {
                 dest.display()
             )));
         }
-        let parent = dest.parent().unwrap_or(Path::new("."));
+        let parent = parent_dir(dest);
         std::fs::create_dir_all(parent).map_err(io_err(parent))?;
         let name = dest.file_name().and_then(|n| n.to_str()).unwrap_or("run");
         let tmp = parent.join(format!(
@@ -395,6 +395,16 @@ pub fn parse_partial(path: &Path) -> Option<Partial> {
         host: parts.next().map(str::to_string),
         pid,
     })
+}
+
+/// The folder `path` lives in: its parent, or `.` for a bare name such as
+/// `--out part` (whose parent is the empty path, which no directory call
+/// accepts: partial folders and checkpoints beside it would go unseen).
+pub fn parent_dir(path: &Path) -> &Path {
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    }
 }
 
 /// The partial folders in `dir`.
