@@ -35,7 +35,13 @@ fn run_writes_every_file_and_never_overwrites() {
     let d = tmp("files");
     std::fs::write(d.join("tiny.toml"), TINY).unwrap();
     let out = cb(&["run", "tiny.toml", "--out", "r1"], &d);
-    assert!(out.status.code().is_some(), "{out:?}");
+    // Exit 1: the phases are cut short (`stop.max_time`), so the run ends
+    // `time_limit`, not `done`; a panic (101) or a refusal (2) fails here.
+    assert_eq!(out.status.code(), Some(1), "{out:?}");
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains(": time_limit ("),
+        "{out:?}"
+    );
     let r = d.join("r1");
     for f in [
         "config.toml",
@@ -576,7 +582,13 @@ trajectory_every = 0.002
     )
     .unwrap();
     let out = cb(&["run", "t.toml", "--out", "t"], &d);
-    assert!(out.status.code().is_some(), "{out:?}");
+    // Exit 1: the phases are cut short (`stop.max_time`), so the run ends
+    // `time_limit`, not `done`; a panic (101) or a refusal (2) fails here.
+    assert_eq!(out.status.code(), Some(1), "{out:?}");
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains(": time_limit ("),
+        "{out:?}"
+    );
     let run = d.join("t");
     let fr = frames(&std::fs::read_to_string(run.join("trajectory.xyz")).unwrap());
     let settle: Vec<_> = fr.iter().filter(|f| f.0 == "settle").collect();
