@@ -774,7 +774,14 @@ fn a_bed_file_without_masses_takes_the_mass_rule() {
     )
     .unwrap();
     let out = cb(&["run", "m.toml", "--out", "m"], &d);
-    assert!(out.status.code().is_some(), "{out:?}");
+    // Exit 1, `time_limit` (`stop.max_time`): two beads resting on the
+    // floor, whose only energy is their sinking into it (counted by the
+    // drop bound; before, a yardstick of zero flagged them unstable).
+    assert_eq!(out.status.code(), Some(1), "{out:?}");
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains(": time_limit ("),
+        "{out:?}"
+    );
     let bed = cannonball::store::xyz::read_xyz(&d.join("m/bed.xyz"), |_| f64::NAN).unwrap();
     for b in &bed {
         let dd = 2.0 * b.radius;

@@ -712,16 +712,30 @@ impl World {
     /// The largest drop of potential energy the bodies can make from where
     /// they are [J]: each body down to the lowest place the walls leave it
     /// (resting on the floor, against the side walls gravity points to), a
-    /// body already lower counting zero. `None` when gravity points where
-    /// no wall bounds the drop (no floor, or gravity up: the drop is then
-    /// unbounded); zero without gravity.
+    /// body already lower counting zero, and below that, into the walls'
+    /// springs. `None` when gravity points where no wall bounds the drop
+    /// (no floor, or gravity up: the drop is then unbounded); zero without
+    /// gravity.
+    ///
+    /// Into the springs: a body sinks ξᵢ into a wall, releasing mᵢ g ξᵢ,
+    /// and the springs can hold no more than all the energy there is, A =
+    /// D + Σ mᵢ g ξᵢ (D the drop down to the walls), so ½ kᵢ ξᵢ² summed is
+    /// at most A. By Cauchy–Schwarz Σ mᵢ g ξᵢ ≤ √(c A) with c =
+    /// 2 Σ (mᵢ g)²/kᵢ, whence A ≤ D + (c + √(c² + 4 c D))/2. Tight for a
+    /// body released at rest just touching the floor, undamped: it sinks to
+    /// 2 m g/k, a drop of 2 (m g)²/k = c.
     pub fn potential_drop_bound(&self) -> Option<f64> {
         let Some(g) = self.model.gravity else {
             return Some(0.0);
         };
         let walls = self.model.walls;
         let mut drop = 0.0;
-        for b in [&self.beads, &self.large] {
+        // Σ (m g)²/k over the bodies and the walls that stop them.
+        let mut c = 0.0;
+        for (b, k) in [
+            (&self.beads, self.model.bead_wall.kn),
+            (&self.large, self.model.ball_wall.kn),
+        ] {
             for i in 0..b.len() {
                 let (x, r) = (b.x[i], b.radius[i]);
                 let mut d = 0.0;
@@ -738,11 +752,15 @@ impl World {
                         _ => return None,
                     };
                     d += b.mass[i] * ga * (low - x[axis]);
+                    if k > 0.0 {
+                        c += (b.mass[i] * ga).powi(2) / k;
+                    }
                 }
                 drop += d.max(0.0);
             }
         }
-        Some(drop)
+        let c = 2.0 * c;
+        Some(drop + 0.5 * (c + (c * c + 4.0 * c * drop).sqrt()))
     }
 
     /// Highest bead centre, and highest bead top (centre + radius).
@@ -849,6 +867,52 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// A bead released at rest just touching the floor, undamped, sinks to
+    /// 2 m g/k and back: its largest drop of potential energy, 2 (m g)²/k,
+    /// is the bound, which is then tight; a bead higher up adds its fall.
+    #[test]
+    fn the_drop_bound_counts_the_sinking_into_the_floor_and_is_tight() {
+        use crate::scenario::params::Material;
+        let mut p = Params::default();
+        p.wall.gamma = 0.0;
+        p.bead.gamma = 0.0;
+        let (r, m) = (0.0075, 0.085);
+        let bead = |z: f64| BodyInit {
+            id: 0,
+            pos: V3::new(0.2, 0.2, z),
+            vel: V3::zeros(),
+            omega: V3::zeros(),
+            radius: r,
+            mass: m,
+            material: Material::Bead,
+        };
+        let mut w = World::new(Model::from_params(&p), &[bead(r)]);
+        let g = -p.gravity.vector[2];
+        let bound = w.potential_drop_bound().unwrap();
+        let closed = 2.0 * (m * g).powi(2) / p.wall.kn;
+        assert!(
+            (bound - closed).abs() <= 1e-12 * closed,
+            "{bound} against {closed}"
+        );
+        let pe0 = w.observe(None).potential_energy;
+        let mut most = 0.0f64;
+        for _ in 0..2000 {
+            w.step();
+            most = most.max(pe0 - w.observe(None).potential_energy);
+        }
+        // The integration's own error (ω dt = 0.05 here) may pass it by a hair.
+        assert!(most <= 1.001 * bound, "dropped {most} J, bound {bound} J");
+        assert!(
+            most > 0.99 * bound,
+            "dropped {most} J, bound {bound} J: not tight"
+        );
+        // 1 cm higher: the fall on top, and the sinking it then allows.
+        let fall = m * g * 0.01;
+        let w = World::new(Model::from_params(&p), &[bead(r + 0.01)]);
+        let b = w.potential_drop_bound().unwrap();
+        assert!(b > fall + closed && b < fall + closed + 2.0 * (closed * fall).sqrt() + closed);
     }
 
     /// A bead headed for a side wall from a gap smaller than half the skin
