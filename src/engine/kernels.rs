@@ -107,9 +107,12 @@ macro_rules! region_body {
         // that correct positions (gather pass, own beads only).
         let xs = Ptr::new(&mut b.x);
         // Written by the pair pass (each slot by the chunk of its bead).
+        // A pair's slot: its force, then (rotating models) n × F_t, side
+        // by side, so a slot is one place in memory, not two.
+        let st = if T::ROTATION { 2 } else { 1 };
         let fp = Ptr::new(&mut $s.fpair);
-        let tp = Ptr::new(&mut $s.tpair);
         let sp = Ptr::new(&mut $s.shear);
+        let tc = Ptr::new(&mut $s.touch);
         let fo = Ptr::new(&mut $s.f_own);
         let to = Ptr::new(&mut $s.t_own);
         let cf = Ptr::new(&mut $s.cand_f);
@@ -174,24 +177,39 @@ macro_rules! region_body {
                     let r2 = d.norm_squared();
                     let rj = unsafe { ld(radius, j) };
                     let rs = ri + rj;
-                    let slot = unsafe { ld(&nl.rev_slot, k) } as usize;
-                    let f = unsafe { fp.at(slot) };
-                    // The slot still holds the last step's force: zero
-                    // when the pair was apart (or the slot is fresh).
-                    let was = diss && !$init && nonzero(f);
+                    // Whether the slot holds the last step's force (the
+                    // pair touched then): zero when it was apart (or the
+                    // slot is fresh). Read in the list's order.
+                    let held = unsafe { tc.at(k) };
+                    let was = diss && !$init && *held & HELD_FORCE != 0;
                     if r2 >= rs * rs {
-                        if was {
-                            e_i += switching::<N>(&c, xn, i, j, rs, rs - r2.sqrt());
-                        }
-                        *f = V3::zeros();
-                        if T::ROTATION {
-                            unsafe { *tp.at(slot) = V3::zeros() };
-                        }
-                        if T::HISTORY {
-                            unsafe { *sp.at(k) = V3::zeros() };
+                        // A pair apart now and then leaves its slots as
+                        // they are: zero.
+                        if *held != 0 {
+                            if *held & HELD_FORCE != 0 {
+                                if was {
+                                    e_i += switching::<N>(&c, xn, i, j, rs, rs - r2.sqrt());
+                                }
+                                let slot = unsafe { ld(&nl.rev_slot, k) } as usize;
+                                unsafe { *fp.at(slot * st) = V3::zeros() };
+                                if T::ROTATION {
+                                    unsafe { *fp.at(slot * st + 1) = V3::zeros() };
+                                }
+                            }
+                            if T::HISTORY && *held & HELD_SHEAR != 0 {
+                                unsafe { *sp.at(k) = V3::zeros() };
+                            }
+                            *held = 0;
                         }
                         continue;
                     }
+                    let slot = unsafe { ld(&nl.rev_slot, k) } as usize;
+                    let f = unsafe { fp.at(slot * st) };
+                    *held = if T::HISTORY {
+                        HELD_FORCE | HELD_SHEAR
+                    } else {
+                        HELD_FORCE
+                    };
                     let r = r2.sqrt();
                     let nrm = d * (1.0 / r);
                     let mut vc = vi - unsafe { *vp.get(j) };
@@ -213,7 +231,7 @@ macro_rules! region_body {
                         p_i += k.normal_power;
                     }
                     if T::ROTATION {
-                        unsafe { *tp.at(slot) = k.torque };
+                        unsafe { *fp.at(slot * st + 1) = k.torque };
                         t_i += k.torque;
                     }
                 }
@@ -314,16 +332,18 @@ macro_rules! region_body {
                 // Own pairs first (summed in the pair pass), then the
                 // pairs where this bead is second, in ascending pair order.
                 let mut f = unsafe { *fo.get(i) };
-                let rev = rev_start[i] as usize..rev_start[i + 1] as usize;
-                for m in rev.clone() {
-                    f -= unsafe { *fp.get(m) };
-                }
-                let mut tq = V3::zeros();
-                if T::ROTATION {
-                    tq = unsafe { *to.get(i) };
-                    for m in rev {
-                        tq += unsafe { *tp.get(m) };
+                let mut tq = if T::ROTATION {
+                    unsafe { *to.get(i) }
+                } else {
+                    V3::zeros()
+                };
+                for m in rev_start[i] as usize..rev_start[i + 1] as usize {
+                    f -= unsafe { *fp.get(m * st) };
+                    if T::ROTATION {
+                        tq += unsafe { *fp.get(m * st + 1) };
                     }
+                }
+                if T::ROTATION {
                     tq *= -radius[i];
                 }
                 let vpi = unsafe { vp.at(i) };
@@ -349,10 +369,8 @@ macro_rules! region_body {
                     // SAFETY: `wall_near` has a flag per bead whenever there
                     // are walls (marked at every list build).
                     if !$init && !unsafe { ld(wall_near, i) } {
-                        // Near no plane until the next list build.
-                        if T::HISTORY {
-                            *shear = [V3::zeros(); 5];
-                        }
+                        // Near no plane until the next list build (its
+                        // wall springs were cleared when it was marked so).
                     } else if wall_book && !$init {
                         // The planes near now or then: one test for both
                         // ends (most bodies are near none at either).
@@ -544,6 +562,12 @@ impl World {
         region_body!(self, INIT)
     }
 }
+
+/// Bits of `World::touch`: the pair's force slot holds the last step's
+/// force (the pair touched then), and its shear spring may be non-zero
+/// (it touched then, or its spring was carried over a list build).
+pub(super) const HELD_FORCE: u8 = 1;
+pub(super) const HELD_SHEAR: u8 = 2;
 
 /// `s[i]` without the bounds check (checked in unit-test builds, as `Ptr`).
 ///

@@ -307,7 +307,13 @@ impl World {
             cand: self.cand.clone(),
             cand_start: self.cand_start.clone(),
             cand_ref: p3s(&self.cand_ref),
-            fpair: p3s(&self.fpair),
+            // The forces alone (a rotating model's torques are not kept).
+            fpair: p3s(&self
+                .fpair
+                .iter()
+                .step_by(self.slot_width())
+                .copied()
+                .collect::<Vec<_>>()),
             cand_f: p3s(&self.cand_f),
         }
     }
@@ -333,10 +339,6 @@ impl World {
         w.nl.builds = s.nl_builds;
         w.mark_wall_near();
         let np = w.nl.pairs();
-        w.fpair.resize(np, V3::zeros());
-        if w.needs.rotation {
-            w.tpair.resize(np, V3::zeros());
-        }
         let check = |what: &str, got: usize, want: usize| {
             if got == want {
                 Ok(())
@@ -371,13 +373,23 @@ impl World {
         };
         w.shear = v3s(&s.shear);
         w.wall_shear = five(&s.wall_shear);
+        w.clear_far_wall_shear();
         w.large_wall_shear = five(&s.large_wall_shear);
         w.large_shear = v3s(&s.large_shear);
         w.cand = s.cand.clone();
         w.cand_start = s.cand_start.clone();
         w.cand_ref = v3s(&s.cand_ref);
         w.cand_f = v3s(&s.cand_f);
-        w.fpair = v3s(&s.fpair);
+        let width = w.slot_width();
+        w.fpair = vec![V3::zeros(); np * width];
+        for (k, f) in s.fpair.iter().enumerate() {
+            w.fpair[k * width] = V3::new(f[0], f[1], f[2]);
+        }
+        // Which slots hold a force (the pair pass's flags, not stored).
+        w.touch = (0..np)
+            .map(|k| u8::from(w.fpair[w.nl.rev_slot[k] as usize * width] != V3::zeros()))
+            .collect();
+        w.mark_held_shear();
         if w.needs.rotation {
             w.cand_t.resize(nc, V3::zeros());
         }

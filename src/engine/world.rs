@@ -263,8 +263,16 @@ pub struct World {
     pub(super) pending_maxd2: f64,
     /// Force on the second body of each listed pair, stored in reverse-list
     /// order (slot `rev_slot[k]`), so each bead reads its slots contiguously.
+    /// With a rotating model, each slot is two vectors, the force and
+    /// n × F_t (`2 k`, `2 k + 1`; see [`World::slot_width`]).
     pub(super) fpair: Vec<V3>,
-    pub(super) tpair: Vec<V3>,
+    /// Per listed pair (by list slot `k`, in the list's order): whether its
+    /// force slot holds the last step's force (`HELD_FORCE`; else the slot
+    /// is zero: the pair was apart, or the slot is fresh) and whether its
+    /// shear spring may be non-zero (`HELD_SHEAR`). The pair pass reads it
+    /// in order instead of the force slot itself (scattered, by
+    /// `rev_slot`), and touches nothing of a pair that is and was apart.
+    pub(super) touch: Vec<u8>,
     /// Sum over each bead's own pairs (it is the first body), from the pair pass.
     pub(super) f_own: Vec<V3>,
     pub(super) t_own: Vec<V3>,
@@ -342,7 +350,7 @@ impl World {
             list_dirty: true,
             pending_maxd2: 0.0,
             fpair: Vec::new(),
-            tpair: Vec::new(),
+            touch: Vec::new(),
             f_own: vec![V3::zeros(); n],
             t_own: vec![V3::zeros(); sized(rot, n)],
             shear: Vec::new(),
@@ -470,9 +478,11 @@ impl World {
             // Zeroed: a slot's value from before the rebuild belongs to
             // another pair (the energy book reads the last step's force).
             self.fpair.clear();
-            self.fpair.resize(np, V3::zeros());
-            if T::ROTATION {
-                self.tpair.resize(np, V3::zeros());
+            self.fpair.resize(np * self.slot_width(), V3::zeros());
+            self.touch.clear();
+            self.touch.resize(np, 0);
+            if T::HISTORY {
+                self.mark_held_shear();
             }
             self.mark_wall_near();
             self.list_dirty = false;
@@ -498,6 +508,23 @@ impl World {
         }
     }
 
+    /// Flag the pairs whose shear spring holds anything (any bit set, a
+    /// signed zero too: the pair pass writes it back to +0 when apart, as
+    /// it always did), e.g. carried over a list build.
+    pub(super) fn mark_held_shear(&mut self) {
+        for (t, s) in self.touch.iter_mut().zip(&self.shear) {
+            if (s.x.to_bits() | s.y.to_bits() | s.z.to_bits()) != 0 {
+                *t |= super::kernels::HELD_SHEAR;
+            }
+        }
+    }
+
+    /// Vectors per pair slot of `fpair`: the force, and n × F_t when the
+    /// model rotates.
+    pub(super) fn slot_width(&self) -> usize {
+        if self.needs.rotation { 2 } else { 1 }
+    }
+
     /// Mark the beads that may touch a wall before the next list build:
     /// a plane within R + skin of the bead at the build (`x_ref`), now
     /// (`x`) or at its last position (`xn`, the older end of the next
@@ -516,6 +543,18 @@ impl World {
             let (x, xn, r) = (&self.nl.x_ref[i], &b.xn[i], b.radius[i] + skin);
             walls.near_either(x, &b.x[i], r) || walls.near_either(x, xn, r)
         }));
+        self.clear_far_wall_shear();
+    }
+
+    /// Zero the wall springs of the beads marked near no wall: they touch
+    /// none until the next list build, so the gather leaves them as they
+    /// are (a contact's spring is zero once it has ended).
+    pub(super) fn clear_far_wall_shear(&mut self) {
+        for (s, &near) in self.wall_shear.iter_mut().zip(&self.wall_near) {
+            if !near {
+                *s = [V3::zeros(); 5];
+            }
+        }
     }
 
     /// Threads a step may use: the current rayon pool, or one below
@@ -913,6 +952,45 @@ mod tests {
         let w = World::new(Model::from_params(&p), &[bead(r + 0.01)]);
         let b = w.potential_drop_bound().unwrap();
         assert!(b > fall + closed && b < fall + closed + 2.0 * (closed * fall).sqrt() + closed);
+    }
+
+    /// A pair whose list is rebuilt while it touches carries its shear
+    /// spring over the build; if it parts on that very step, the spring
+    /// must still be cleared (the pair pass leaves pairs that were apart
+    /// untouched, so the build flags the carried spring), and a later
+    /// contact starts from zero.
+    #[test]
+    fn a_pair_parting_as_its_list_is_rebuilt_leaves_no_spring() {
+        use crate::scenario::params::Material;
+        let mut p = Params::default();
+        p.contact.tangential = TangentialKind::Coulomb;
+        let r = 0.0075;
+        let bead = |x: f64, vy: f64| BodyInit {
+            id: 0,
+            pos: V3::new(x, 0.2, 0.2),
+            vel: V3::new(0.0, vy, 0.0),
+            omega: V3::zeros(),
+            radius: r,
+            mass: 0.085,
+            material: Material::Bead,
+        };
+        // Overlapping by 1e-4 m and sliding past each other at 0.1 m/s.
+        let mut w = World::new(
+            Model::from_params(&p),
+            &[bead(0.2, 0.0), bead(0.2 + 2.0 * r - 1e-4, 0.1)],
+        );
+        for _ in 0..3 {
+            w.step();
+        }
+        assert_eq!(w.nl.pairs(), 1);
+        assert!(w.shear[0].norm() > 0.0, "no spring built up");
+        // Next step: the second bead 1 mm clear of the first (still listed)
+        // and the list rebuilt.
+        w.beads.xn[1] = w.beads.xn[0] + V3::new(2.0 * r + 1e-3, 0.0, 0.0);
+        w.list_dirty = true;
+        w.step();
+        assert_eq!(w.nl.pairs(), 1, "the pair is still listed");
+        assert_eq!(w.shear[0], V3::zeros(), "the parted pair kept its spring");
     }
 
     /// A bead headed for a side wall from a gap smaller than half the skin
