@@ -7,7 +7,7 @@ use super::generate::{BedError, generate_bed};
 use super::observe::{Obs, Phase, Sample};
 use super::snapshot::{Cursor, ShotStart, Snapshot, SnapshotError};
 use super::study::{self, stop::StudyEnd, stop::StudyStop};
-use super::world::{EnergyRaw, Model, World};
+use super::world::{EnergyRaw, Model, World, bed_top_of};
 use crate::scenario::params::{Material, Params, Profile};
 
 /// Why a phase ended.
@@ -793,12 +793,18 @@ pub fn ball_body(p: &Params, bed_top_centre: Option<f64>, id: u32) -> BodyInit {
 /// Returns the final world too (for the final bed file).
 pub fn shot_phase(p: &Params, bed: &PreparedBed, sink: &mut dyn Sink) -> (PhaseOutcome, World) {
     let model = Model::from_params(p);
-    let mut w = World::new(model, &bed.bodies);
-    let tops = w.bed_top();
-    if p.ball.enabled {
+    // One world, made with the ball in it (a world of the bed alone, then
+    // remade with the ball, held two worlds at once and built its list
+    // twice).
+    let tops = bed_top_of(&bed.bodies);
+    let mut w = if p.ball.enabled {
         let id = bed.bodies.iter().map(|b| b.id).max().unwrap_or(0) + 1;
-        w.add_large(ball_body(p, tops.map(|t| t.0), id));
-    }
+        let mut all = bed.bodies.clone();
+        all.push(ball_body(p, tops.map(|t| t.0), id));
+        World::new(model, &all)
+    } else {
+        World::new(model, &bed.bodies)
+    };
     let surface = tops.map(|t| t.1);
     let start = sink.checkpoints().then(|| ShotStart::of(bed, surface));
     let out = run_phase(

@@ -197,6 +197,16 @@ impl Needs {
     }
 }
 
+/// Highest bead centre, and highest bead top (centre + radius), of a list of
+/// bodies (its beads): [`World::bed_top`] before there is a world.
+pub fn bed_top_of(bodies: &[BodyInit]) -> Option<(f64, f64)> {
+    bodies
+        .iter()
+        .filter(|b| b.material == Material::Bead)
+        .map(|b| (b.pos.z, b.pos.z + b.radius))
+        .reduce(|a, c| (a.0.max(c.0), a.1.max(c.1)))
+}
+
 /// AVX2 and FMA present (x86-64 only).
 pub fn simd_available() -> bool {
     #[cfg(target_arch = "x86_64")]
@@ -804,6 +814,7 @@ impl World {
 
     /// Highest bead centre, and highest bead top (centre + radius).
     pub fn bed_top(&self) -> Option<(f64, f64)> {
+        // (The same as `bed_top_of` the world's beads: max is order-free.)
         let b = &self.beads;
         (0..b.len())
             .map(|i| (b.x[i].z, b.x[i].z + b.radius[i]))

@@ -1,0 +1,54 @@
+#!/usr/bin/env bash
+# Side-by-side speed on the dense frictional bed (the README's "dense
+# frictional bed" table): LAMMPS gran/hooke/history and cannonball binaries,
+# alternated, one thread each, on the beds of shared/bench/lammps-friction.
+#
+#   scripts/bench-friction.sh shot|settle ROUNDS STEPS BINARY...
+#
+#   e.g. scripts/bench-friction.sh shot 3 3000 target/release/cannonball /tmp/cb-old
+#
+# Needs `lmp` (Debian's lammps package) and python3. BENCH_DIR points at
+# the LAMMPS decks (default ../shared/bench/lammps-friction beside the
+# project). Prints one line per run: who, particle-steps per second. Run it
+# on an otherwise idle machine and compare within a round: the speed of
+# these shared machines drifts between rounds.
+set -euo pipefail
+WHAT=$1; ROUNDS=$2; STEPS=$3; shift 3
+ROOT=$(cd "$(dirname "$0")/.." && pwd)
+DECKS=${BENCH_DIR:-$ROOT/../shared/bench/lammps-friction}
+W=$(mktemp -d /tmp/cannonball-bench-friction.XXXXXX)
+cp -r "$DECKS"/. "$W"
+chmod -R u+w "$W"
+( cd "$W"
+  gunzip -kf settled20k.xyz.gz generated20k.xyz.gz
+  python3 xyz2lmp.py settled20k.xyz settled.data 0.155 0.30 >/dev/null
+  python3 xyz2lmp.py generated20k.xyz gen.data 0.155 0.30 >/dev/null )
+T=$(python3 -c "print($STEPS * 1e-5)")
+case $WHAT in
+  shot) DECK=in.impact; DATA=settled.data
+        ARGS=(--set bed.file="$W/settled20k.xyz" --set settle.enabled=false
+              --set stop.min_time="$T" --set stop.max_time="$T") ;;
+  settle) DECK=in.settle; DATA=gen.data
+        ARGS=(--set bed.file="$W/generated20k.xyz"
+              --set settle.min_time="$(python3 -c "print($T / 2)")" --set settle.max_time="$T"
+              --set stop.min_time=1e-5 --set stop.max_time=1e-5) ;;
+  *) echo "shot or settle, not $WHAT" >&2; exit 2 ;;
+esac
+echo "$WHAT, $STEPS steps; $(nproc) CPUs; load $(cut -d' ' -f1-3 /proc/loadavg)"
+for r in $(seq "$ROUNDS"); do
+  ( cd "$W" && OMP_NUM_THREADS=1 lmp -echo none -screen none -log "$W/lmp.log" \
+      -in "$DECK" -var DATA "$DATA" -var NSTEPS "$STEPS" >/dev/null )
+  python3 - "$W/lmp.log" <<'PY'
+import re, sys
+m = re.findall(r"Loop time of ([\d.e+-]+) on 1 procs for (\d+) steps with (\d+) atoms",
+               open(sys.argv[1]).read())[-1]
+print("round lammps %.3e" % (int(m[2]) * int(m[1]) / float(m[0])))
+PY
+  for b in "$@"; do
+    rm -rf "$W/run"
+    "$b" run "$ROOT/scenarios/uehara.toml" -j 1 --out "$W/run" "${ARGS[@]}" >/dev/null 2>&1 || true
+    python3 -c "import json,sys; print('round', sys.argv[2], '%.3e' % json.load(open(sys.argv[1]))['particle_steps_per_second'])" \
+      "$W/run/meta.json" "$b"
+  done
+done
+rm -rf "$W"
