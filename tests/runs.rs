@@ -56,11 +56,19 @@ fn generated_beds_respect_the_box_and_never_overlap() {
 fn impossible_bed_fails_fast_with_a_message() {
     let mut p = Params::default();
     p.bed.count = 200_000;
-    let t = std::time::Instant::now();
+    // Refused from the estimate, before a bead is placed (`TooTall` is the
+    // up-front check's; a failed placement is `Incomplete`): no clock needed.
     let e = generate_bed(&p, 1).unwrap_err();
-    assert!(matches!(e, BedError::TooTall { .. }), "{e}");
+    match &e {
+        BedError::TooTall {
+            count,
+            need,
+            max_height,
+            ..
+        } => assert!(*count == 200_000 && need > max_height, "{e}"),
+        _ => panic!("not refused up front: {e}"),
+    }
     assert!(e.to_string().contains("bed.max_height"), "{e}");
-    assert!(t.elapsed().as_secs_f64() < 1.0);
     let mut p = Params::default();
     p.bed.d_lo = 0.5;
     p.bed.d_hi = 0.5;
