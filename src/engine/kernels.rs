@@ -157,7 +157,10 @@ macro_rules! region_body {
         let pair = |range: Range<usize>| {
             let mut dummy = V3::zeros();
             let (lo, hi) = (range.start, range.end);
-            // Bounds the compiler can see: no check per bead below.
+            // Bounds the compiler can see: no check per bead below. (A
+            // partner j > i may lie past the chunk's beads: its radius is
+            // read from the whole array.)
+            let all_radius = &radius[..];
             let radius = &radius[..hi];
             let start = if hi > lo { &nl.start[..hi + 1] } else { &[] };
             for i in range {
@@ -175,7 +178,7 @@ macro_rules! region_body {
                     let j = unsafe { ld(&nl.nbr, k) } as usize;
                     let d = xi - unsafe { *xs.get(j) };
                     let r2 = d.norm_squared();
-                    let rj = unsafe { ld(radius, j) };
+                    let rj = unsafe { ld(all_radius, j) };
                     let rs = ri + rj;
                     // Whether the slot holds the last step's force (the
                     // pair touched then): zero when it was apart (or the

@@ -965,6 +965,30 @@ mod tests {
         assert!(b > fall + closed && b < fall + closed + 2.0 * (closed * fall).sqrt() + closed);
     }
 
+    /// A bed large enough to be stepped in parallel chunks (`SERIAL_BELOW`
+    /// beads or more), on two threads, in this build where every unchecked
+    /// read is checked: a chunk's pairs reach partners past its own beads.
+    #[test]
+    fn a_bed_stepped_in_parallel_chunks_stays_in_its_buffers() {
+        let mut p = Params::default();
+        p.bed.count = SERIAL_BELOW + 200;
+        p.container.side = 0.3;
+        p.contact.tangential = TangentialKind::Coulomb;
+        let bodies = generate_bed(&p, 5).unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut w = World::new(Model::from_params(&p), &bodies);
+            assert_eq!(w.threads(), 2);
+            for _ in 0..50 {
+                w.step();
+            }
+            assert!(w.observe(None).kinetic_energy.is_finite());
+        });
+    }
+
     /// A pair whose list is rebuilt while it touches carries its shear
     /// spring over the build; if it parts on that very step, the spring
     /// must still be cleared (the pair pass leaves pairs that were apart
