@@ -6,8 +6,6 @@
 //! checkpoint and started again.
 
 use std::path::{Path, PathBuf};
-use std::process::Stdio;
-use std::time::{Duration, Instant};
 
 use cannonball::engine::run::Collect;
 use cannonball::engine::{self, Phase, Sample, Sink, Snapshot};
@@ -64,7 +62,7 @@ impl Sink for Taker {
     fn checkpoints(&self) -> bool {
         true
     }
-    fn checkpoint_due(&mut self) -> bool {
+    fn checkpoint_due(&mut self, _: Phase, _: u64) -> bool {
         self.polls += 1;
         self.current == self.phase && self.polls == self.at && self.taken.is_none()
     }
@@ -213,7 +211,7 @@ impl Sink for BeforeRebuild {
     fn checkpoints(&self) -> bool {
         true
     }
-    fn checkpoint_due(&mut self) -> bool {
+    fn checkpoint_due(&mut self, _: Phase, _: u64) -> bool {
         self.in_shot
     }
     fn checkpoint(&mut self, snap: &Snapshot) {
@@ -339,7 +337,9 @@ fn kill_and_continue(tag: &str, sets: &[&str], form: Out) {
             c.args(["--set", s]);
         }
         if ckpt {
-            c.args(["--set", "output.checkpoint_every=0.2"]);
+            // Checkpoints only where the test's kill asks for one (below),
+            // none by the clock.
+            c.args(["--set", "output.checkpoint_every=1e6"]);
         }
         c
     };
@@ -347,43 +347,43 @@ fn kill_and_continue(tag: &str, sets: &[&str], form: Out) {
     let o = args(&plain, false).output().unwrap();
     assert!(plain.join("meta.json").exists(), "{o:?}");
     let out = d.join("ckpt");
-    let mut child = args(&out, true)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
+    // Killed at a step this test chooses, not by a race with the clock
+    // (`CANNONBALL_TEST_DIE_AT`): a checkpoint of the shot at 0.2 s (a
+    // settle checkpoint would do as well; the shot's is the harder case: it
+    // carries the bed), then death at 0.25 s, after trajectory frames the
+    // continued run must not keep (it writes them again).
+    let o = args(&out, true)
+        .env("CANNONBALL_TEST_DIE_AT", "shot:20000:25000")
+        .output()
         .unwrap();
-    let t = Instant::now();
-    // Wait for a checkpoint of the shot (a settle checkpoint would do as
-    // well; the shot's is the harder case: it carries the bed), and, with
-    // a trajectory, for frames written after it (which the continued run
-    // must not keep: it writes them again).
+    {
+        use std::os::unix::process::ExitStatusExt;
+        assert_eq!(
+            o.status.signal(),
+            Some(9),
+            "the run was to die by SIGKILL: {o:?}"
+        );
+    }
     let traj = sets
         .iter()
         .any(|s| s.starts_with("output.trajectory_every"));
-    let in_shot = || {
-        partials(&out).iter().any(|p| {
-            std::fs::read(p.join(checkpoint::FILE))
-                .ok()
-                .and_then(|b| checkpoint::decode(&b).ok())
-                .is_some_and(|f| {
-                    let len = std::fs::metadata(p.join("trajectory.xyz")).map_or(0, |m| m.len());
-                    f.snapshot.phase == Phase::Shot && (!traj || len > f.trajectory_len)
-                })
+    let ckpt: Vec<_> = partials(&out)
+        .iter()
+        .filter_map(|p| {
+            let f = checkpoint::decode(&std::fs::read(p.join(checkpoint::FILE)).ok()?).ok()?;
+            let len = std::fs::metadata(p.join("trajectory.xyz")).map_or(0, |m| m.len());
+            Some((
+                f.snapshot.phase,
+                f.snapshot.world.steps,
+                len > f.trajectory_len,
+            ))
         })
-    };
-    while !in_shot() {
-        assert!(
-            t.elapsed() < Duration::from_secs(120),
-            "no shot checkpoint written"
-        );
-        assert!(
-            child.try_wait().unwrap().is_none(),
-            "the run ended before a shot checkpoint"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    child.kill().unwrap(); // SIGKILL
-    child.wait().unwrap();
+        .collect();
+    assert_eq!(
+        ckpt,
+        [(Phase::Shot, 20000, traj)],
+        "one checkpoint, at the shot's step 20000 (frames after it: {traj})"
+    );
     assert!(!out.exists(), "the killed run was stored");
     let left = partials(&out);
     assert_eq!(left.len(), 1, "{left:?}");

@@ -373,7 +373,8 @@ pub trait Sink {
         false
     }
     /// Asked after every step when [`Sink::checkpoints`]: take one now?
-    fn checkpoint_due(&mut self) -> bool {
+    /// (`steps`: the world's steps so far, in `phase`.)
+    fn checkpoint_due(&mut self, _phase: Phase, _steps: u64) -> bool {
         false
     }
     /// A snapshot to keep: the run continues from it with [`resume`].
@@ -625,7 +626,7 @@ fn run_phase(
                 }
             }
         }
-        if checkpoints && sink.checkpoint_due() {
+        if checkpoints && sink.checkpoint_due(phase, w.counters.steps) {
             sink.checkpoint(&Snapshot {
                 phase,
                 world: w.snapshot(),
@@ -750,8 +751,8 @@ impl Sink for Tee<'_> {
     fn checkpoints(&self) -> bool {
         self.inner.checkpoints()
     }
-    fn checkpoint_due(&mut self) -> bool {
-        self.inner.checkpoint_due()
+    fn checkpoint_due(&mut self, phase: Phase, steps: u64) -> bool {
+        self.inner.checkpoint_due(phase, steps)
     }
     fn checkpoint(&mut self, snap: &Snapshot) {
         self.inner.checkpoint(snap);

@@ -32,7 +32,7 @@ use std::time::{Duration, Instant};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-use crate::engine::{Sample, Snapshot};
+use crate::engine::{Phase, Sample, Snapshot};
 use crate::scenario::Params;
 use crate::store::{self, StoreError};
 
@@ -191,6 +191,33 @@ pub fn stop_requested() -> bool {
     STOP.load(Ordering::Relaxed)
 }
 
+/// The tests' deterministic kill: `CANNONBALL_TEST_DIE_AT=<phase>:<c>[:<d>]`
+/// (e.g. `shot:20000:25000`) makes a checkpointing run write a checkpoint
+/// after step `c` of that phase and abort after step `d` (default `c`:
+/// right after the checkpoint), as a SIGKILL would leave it, whatever the
+/// clock says (a kill timed by polling a wall-clock checkpoint races with
+/// the run). Unset in normal use; read once.
+pub fn test_death_at() -> Option<(Phase, u64, u64)> {
+    static AT: std::sync::OnceLock<Option<(Phase, u64, u64)>> = std::sync::OnceLock::new();
+    *AT.get_or_init(|| {
+        let v = std::env::var("CANNONBALL_TEST_DIE_AT").ok()?;
+        let mut it = v.split(':');
+        let ph = it.next()?;
+        let phase = [Phase::Settle, Phase::Shot]
+            .into_iter()
+            .find(|p| p.name() == ph)?;
+        let c: u64 = it.next()?.parse().ok()?;
+        let d: u64 = it.next().map_or(Some(c), |d| d.parse().ok())?;
+        Some((phase, c, d.max(c)))
+    })
+}
+
+/// Gone at once, as under SIGKILL (no core file, nothing cleaned up).
+pub fn test_die() -> ! {
+    let _ = signal_hook::low_level::raise(signal_hook::consts::SIGKILL);
+    std::process::abort()
+}
+
 /// Marks a checkpointing run as under way while it lives.
 pub struct Active;
 
@@ -269,10 +296,21 @@ impl Checkpointer {
         }
     }
 
-    /// Time for a checkpoint (or a stop was asked for).
-    pub fn due(&mut self) -> bool {
+    /// Time for a checkpoint (or a stop was asked for, or the tests' kill
+    /// is at this step: `test_death_at`).
+    pub fn due(&mut self, phase: Phase, steps: u64) -> bool {
         if stop_requested() {
             return true;
+        }
+        if let Some((ph, c, d)) = test_death_at()
+            && ph == phase
+        {
+            if steps == c {
+                return true;
+            }
+            if steps == d && d > c {
+                test_die();
+            }
         }
         self.polls += 1;
         if self.polls < POLL {

@@ -72,8 +72,10 @@ impl Sink for RunSink<'_> {
     fn checkpoints(&self) -> bool {
         self.checkpointer.is_some()
     }
-    fn checkpoint_due(&mut self) -> bool {
-        self.checkpointer.as_mut().is_some_and(|c| c.due())
+    fn checkpoint_due(&mut self, phase: Phase, steps: u64) -> bool {
+        self.checkpointer
+            .as_mut()
+            .is_some_and(|c| c.due(phase, steps))
     }
     fn checkpoint(&mut self, snap: &Snapshot) {
         let Some(c) = &mut self.checkpointer else {
@@ -92,6 +94,11 @@ impl Sink for RunSink<'_> {
             // Checkpoints of this run are off from now on.
             self.checkpointer = None;
             return;
+        }
+        if checkpoint::test_death_at() == Some((snap.phase, snap.world.steps, snap.world.steps)) {
+            // The tests' kill, at a step they choose (see `test_death_at`):
+            // gone with no cleanup, as under SIGKILL.
+            checkpoint::test_die();
         }
         if checkpoint::stop_requested() {
             // A signal asked for this checkpoint (Slurm's --signal before
