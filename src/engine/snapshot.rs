@@ -35,6 +35,7 @@ use serde::{Deserialize, Serialize};
 
 use super::V3;
 use super::bodies::{Bodies, BodyInit};
+use super::kernels::HELD_FORCE;
 use super::observe::Phase;
 use super::run::{EnergyBook, PhaseOutcome, PreparedBed};
 use super::study::stop::StudyStop;
@@ -308,12 +309,12 @@ impl World {
             cand_start: self.cand_start.clone(),
             cand_ref: p3s(&self.cand_ref),
             // The forces alone (a rotating model's torques are not kept).
-            fpair: p3s(&self
+            fpair: self
                 .fpair
                 .iter()
                 .step_by(self.slot_width())
-                .copied()
-                .collect::<Vec<_>>()),
+                .map(|x| [x.x, x.y, x.z])
+                .collect(),
             cand_f: p3s(&self.cand_f),
         }
     }
@@ -337,7 +338,6 @@ impl World {
         let x_ref = v3s(&s.x_ref);
         w.nl.build(&x_ref, &w.beads.radius, None);
         w.nl.builds = s.nl_builds;
-        w.mark_wall_near();
         let np = w.nl.pairs();
         let check = |what: &str, got: usize, want: usize| {
             if got == want {
@@ -373,7 +373,9 @@ impl World {
         };
         w.shear = v3s(&s.shear);
         w.wall_shear = five(&s.wall_shear);
-        w.clear_far_wall_shear();
+        // (After the wall springs: the marking clears those of the beads
+        // near no wall.)
+        w.mark_wall_near();
         w.large_wall_shear = five(&s.large_wall_shear);
         w.large_shear = v3s(&s.large_shear);
         w.cand = s.cand.clone();
@@ -387,7 +389,13 @@ impl World {
         }
         // Which slots hold a force (the pair pass's flags, not stored).
         w.touch = (0..np)
-            .map(|k| u8::from(w.fpair[w.nl.rev_slot[k] as usize * width] != V3::zeros()))
+            .map(|k| {
+                if w.fpair[w.nl.rev_slot[k] as usize * width] != V3::zeros() {
+                    HELD_FORCE
+                } else {
+                    0
+                }
+            })
             .collect();
         w.mark_held_shear();
         if w.needs.rotation {

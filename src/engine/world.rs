@@ -200,10 +200,18 @@ impl Needs {
 /// Highest bead centre, and highest bead top (centre + radius), of a list of
 /// bodies (its beads): [`World::bed_top`] before there is a world.
 pub fn bed_top_of(bodies: &[BodyInit]) -> Option<(f64, f64)> {
-    bodies
-        .iter()
-        .filter(|b| b.material == Material::Bead)
-        .map(|b| (b.pos.z, b.pos.z + b.radius))
+    highest(
+        bodies
+            .iter()
+            .filter(|b| b.material == Material::Bead)
+            .map(|b| (b.pos.z, b.radius)),
+    )
+}
+
+/// Highest centre and highest top of (centre height, radius) pairs.
+fn highest(beads: impl Iterator<Item = (f64, f64)>) -> Option<(f64, f64)> {
+    beads
+        .map(|(z, r)| (z, z + r))
         .reduce(|a, c| (a.0.max(c.0), a.1.max(c.1)))
 }
 
@@ -553,13 +561,9 @@ impl World {
             let (x, xn, r) = (&self.nl.x_ref[i], &b.xn[i], b.radius[i] + skin);
             walls.near_either(x, &b.x[i], r) || walls.near_either(x, xn, r)
         }));
-        self.clear_far_wall_shear();
-    }
-
-    /// Zero the wall springs of the beads marked near no wall: they touch
-    /// none until the next list build, so the gather leaves them as they
-    /// are (a contact's spring is zero once it has ended).
-    pub(super) fn clear_far_wall_shear(&mut self) {
+        // The wall springs of the beads near no wall are zeroed here: they
+        // touch none until the next list build, so the gather leaves them
+        // as they are (a contact's spring is zero once it has ended).
         for (s, &near) in self.wall_shear.iter_mut().zip(&self.wall_near) {
             if !near {
                 *s = [V3::zeros(); 5];
@@ -814,11 +818,8 @@ impl World {
 
     /// Highest bead centre, and highest bead top (centre + radius).
     pub fn bed_top(&self) -> Option<(f64, f64)> {
-        // (The same as `bed_top_of` the world's beads: max is order-free.)
         let b = &self.beads;
-        (0..b.len())
-            .map(|i| (b.x[i].z, b.x[i].z + b.radius[i]))
-            .reduce(|a, c| (a.0.max(c.0), a.1.max(c.1)))
+        highest(b.x.iter().zip(&b.radius).map(|(x, &r)| (x.z, r)))
     }
 
     /// The first body found outside the box, as a description.

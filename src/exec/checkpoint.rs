@@ -352,6 +352,11 @@ impl Checkpointer {
         store::write_atomic(&self.path, &out)?;
         self.written += 1;
         self.last = Instant::now();
+        if test_death_at() == Some((snap.phase, snap.world.steps, snap.world.steps)) {
+            // The tests' kill right after this checkpoint (see
+            // `test_death_at`): gone with no cleanup, as under SIGKILL.
+            test_die();
+        }
         Ok(())
     }
 }

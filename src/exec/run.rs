@@ -95,11 +95,6 @@ impl Sink for RunSink<'_> {
             self.checkpointer = None;
             return;
         }
-        if checkpoint::test_death_at() == Some((snap.phase, snap.world.steps, snap.world.steps)) {
-            // The tests' kill, at a step they choose (see `test_death_at`):
-            // gone with no cleanup, as under SIGKILL.
-            checkpoint::test_die();
-        }
         if checkpoint::stop_requested() {
             // A signal asked for this checkpoint (Slurm's --signal before
             // the time limit, or a preemption): the partial folder stays,
