@@ -2,8 +2,10 @@
 //! when the scene is assembled; the force passes are generic over them, so a
 //! model that is not used costs nothing in the step loop.
 
+use std::f64::consts::PI;
+
 use super::V3;
-use crate::scenario::params::PairParams;
+use crate::scenario::params::{MaterialSpec, PairParams};
 
 /// Coefficients of one material pair, as used by the kernels.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -26,9 +28,23 @@ impl From<PairParams> for PairCoef {
 }
 
 /// A normal-force sub-model (SPEC §2): the elastic part and the dashpot.
-/// Hooke is the only law today; a Hertz law is another impl of this trait
-/// (its elastic force and energy, and a damping that may depend on ξ).
 pub trait Normal: Send + Sync + 'static {
+    /// The coefficients depend on the contact's reduced radius and mass,
+    /// not on its material pair alone ([`Normal::of_contact`]).
+    const PER_CONTACT: bool = false;
+    /// The trapezoidal rule is exact for this spring's work over a step in
+    /// touch at both ends (a linear spring): the energy book corrects the
+    /// springs' quadrature only where a contact begins or ends. A
+    /// nonlinear spring's is corrected at every step in touch.
+    const EXACT_TRAPEZOID: bool = true;
+    /// The coefficients of one contact from its material pair's `c`, its
+    /// reduced radius R* = R_i R_j / (R_i + R_j) (a body's own radius
+    /// against a wall) and reduced mass m* (the body's own against a wall).
+    /// Called only when [`Normal::PER_CONTACT`].
+    #[inline(always)]
+    fn of_contact(c: &PairCoef, _r_eff: f64, _m_eff: f64) -> PairCoef {
+        *c
+    }
     /// Elastic force magnitude at overlap ξ > 0 (repulsive positive).
     fn elastic(c: &PairCoef, xi: f64) -> f64;
     /// Dashpot force magnitude at overlap ξ and normal speed v_n (the force
@@ -76,6 +92,221 @@ impl Normal for Hooke {
             (false, true) => 0.5 * c.kn * xi_then * xi_now,
             (true, false) => -0.5 * c.kn * xi_then * xi_now,
         }
+    }
+}
+
+/// Hertz's elastic force F = K ξ^{3/2} with K = (4/3) E* √R*, and the
+/// Tsuji dashpot G ξ^{1/4} v_n with G = ĉ √(K m*): its restitution is the
+/// same at every impact speed and is set by ĉ alone ([`hertz_damping`]).
+/// A pair's `PairCoef` holds (4/3) E* in `kn` and ĉ in `gamma`;
+/// [`Normal::of_contact`] makes them K and G for the contact.
+pub struct Hertz;
+impl Normal for Hertz {
+    const PER_CONTACT: bool = true;
+    const EXACT_TRAPEZOID: bool = false;
+    #[inline(always)]
+    fn of_contact(c: &PairCoef, r_eff: f64, m_eff: f64) -> PairCoef {
+        let k = c.kn * r_eff.sqrt();
+        PairCoef {
+            kn: k,
+            kt: c.kt,
+            gamma: c.gamma * (k * m_eff).sqrt(),
+            mu: c.mu,
+        }
+    }
+    #[inline(always)]
+    fn elastic(c: &PairCoef, xi: f64) -> f64 {
+        c.kn * xi * xi.sqrt()
+    }
+    #[inline(always)]
+    fn damping(c: &PairCoef, xi: f64, vn: f64) -> f64 {
+        c.gamma * xi.sqrt().sqrt() * vn
+    }
+    #[inline(always)]
+    fn energy(c: &PairCoef, xi: f64) -> f64 {
+        0.4 * c.kn * xi * xi * xi.sqrt()
+    }
+}
+
+/// E* of two materials: 1 / ((1 − ν₁²)/E₁ + (1 − ν₂²)/E₂).
+pub fn reduced_modulus(a: &MaterialSpec, b: &MaterialSpec) -> f64 {
+    1.0 / ((1.0 - a.poisson_ratio.powi(2)) / a.youngs_modulus
+        + (1.0 - b.poisson_ratio.powi(2)) / b.youngs_modulus)
+}
+
+/// The Hertz coefficients of a material pair: (4/3) E*, the dashpot's ĉ
+/// for the pair's restitution √(e₁ e₂) (the clamp changes it: the contact
+/// then ends where the force does), μ = √(μ₁ μ₂).
+pub fn hertz_pair(a: &MaterialSpec, b: &MaterialSpec, clamp: bool) -> PairCoef {
+    PairCoef {
+        kn: 4.0 / 3.0 * reduced_modulus(a, b),
+        kt: 0.0,
+        gamma: hertz_damping((a.restitution * b.restitution).sqrt(), clamp),
+        mu: (a.friction * b.friction).sqrt(),
+    }
+}
+
+/// A head-on Hertz impact with the Tsuji dashpot of coefficient ĉ, in
+/// units where K = m* = v₀ = 1 (length L = (m* v₀² / K)^{2/5}, time L / v₀):
+/// the overlap obeys s'' = −(s^{3/2} + ĉ s^{1/4} s'), s(0) = 0, s'(0) = 1,
+/// whatever the impact speed, mass and stiffness, so the restitution is
+/// the same at every speed. Integrated with RK4 at 1/16 000 of the
+/// undamped contact time; the contact ends where s is back at 0 (with
+/// `clamp`, where the force is).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HertzShape {
+    /// −s' where the contact ends; 0 when it has not ended within 12
+    /// undamped contact times (over-damped).
+    pub restitution: f64,
+    /// The contact's duration, in units of L / v₀.
+    pub duration: f64,
+    /// The largest overlap, in units of L.
+    pub max_overlap: f64,
+}
+
+impl HertzShape {
+    pub fn of(c_hat: f64, clamp: bool) -> Self {
+        let force = |s: f64, u: f64| {
+            let s = s.max(0.0);
+            s * s.sqrt() + c_hat * s.sqrt().sqrt() * u
+        };
+        let acc = |s: f64, u: f64| {
+            let f = force(s, u);
+            -(if clamp { f.max(0.0) } else { f })
+        };
+        let h = 2e-4;
+        let (mut s, mut u, mut t, mut top) = (0.0f64, 1.0f64, 0.0f64, 0.0f64);
+        for _ in 0..200_000 {
+            let (k1s, k1u) = (u, acc(s, u));
+            let (k2s, k2u) = (u + 0.5 * h * k1u, acc(s + 0.5 * h * k1s, u + 0.5 * h * k1u));
+            let (k3s, k3u) = (u + 0.5 * h * k2u, acc(s + 0.5 * h * k2s, u + 0.5 * h * k2u));
+            let (k4s, k4u) = (u + h * k3u, acc(s + h * k3s, u + h * k3u));
+            let s1 = s + h / 6.0 * (k1s + 2.0 * k2s + 2.0 * k3s + k4s);
+            let u1 = u + h / 6.0 * (k1u + 2.0 * k2u + 2.0 * k3u + k4u);
+            if u > 0.0 && u1 <= 0.0 {
+                // The peak, where the velocity (linear between the
+                // steps) crosses zero.
+                let w = u / (u - u1);
+                top = top.max(s + h * w * (u + 0.5 * w * (u1 - u)));
+            }
+            let end = |w: f64| HertzShape {
+                restitution: -(u + w * (u1 - u)),
+                duration: t + w * h,
+                max_overlap: top,
+            };
+            if clamp && u1 < 0.0 && force(s1, u1) <= 0.0 {
+                // Where the force crossed zero, linearly between the steps.
+                let (f0, f1) = (force(s, u), force(s1, u1));
+                return end(if f0 > f1 { f0 / (f0 - f1) } else { 1.0 });
+            }
+            if s1 <= 0.0 && u1 < 0.0 {
+                return end(s / (s - s1));
+            }
+            (s, u, t) = (s1, u1, t + h);
+        }
+        HertzShape {
+            restitution: 0.0,
+            duration: f64::INFINITY,
+            max_overlap: top,
+        }
+    }
+}
+
+/// The restitution of a Hertz impact with the Tsuji dashpot's ĉ
+/// ([`HertzShape`]).
+pub fn hertz_restitution(c_hat: f64, clamp: bool) -> f64 {
+    HertzShape::of(c_hat, clamp).restitution
+}
+
+/// The Tsuji dashpot's ĉ whose Hertz impact has restitution `e` (in
+/// (0, 1]). Unclamped, the closed form that LIGGGHTS uses,
+/// ĉ = −√5 ln e / √(ln² e + π²) (its 2 √(5/6) β √(S_n m*) with
+/// S_n = (3/2) K ξ^{1/2}): [`HertzShape`] finds e again to 1e-6 at every e
+/// (tested). With the clamp the contact ends where the force does, earlier
+/// and faster, so that form would give more than e (0.55 for 0.5, 0.21
+/// for 0.05): ĉ is then solved on [`HertzShape`] (Illinois false
+/// position to 1e-12 in e).
+pub fn hertz_damping(e: f64, clamp: bool) -> f64 {
+    if e >= 1.0 {
+        return 0.0;
+    }
+    let l = e.ln();
+    let closed = -5f64.sqrt() * l / (l * l + PI * PI).sqrt();
+    if !clamp {
+        return closed;
+    }
+    let f = |c: f64| hertz_restitution(c, clamp) - e;
+    let (mut lo, mut hi) = (0.0f64, 1.0f64);
+    let (mut flo, mut fhi) = (1.0 - e, f(hi));
+    while fhi > 0.0 {
+        (lo, flo) = (hi, fhi);
+        hi *= 2.0;
+        fhi = f(hi);
+        if hi > 1e6 {
+            return hi;
+        }
+    }
+    let mut side = 0;
+    for _ in 0..200 {
+        let c = (lo * fhi - hi * flo) / (fhi - flo);
+        let fc = f(c);
+        if fc.abs() < 1e-12 || hi - lo < 1e-14 * hi {
+            return c;
+        }
+        if fc > 0.0 {
+            (lo, flo) = (c, fc);
+            if side == 1 {
+                fhi *= 0.5;
+            }
+            side = 1;
+        } else {
+            (hi, fhi) = (c, fc);
+            if side == -1 {
+                flo *= 0.5;
+            }
+            side = -1;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// Closed forms of the undamped Hertz impact of reduced mass m* at speed
+/// v with K = (4/3) E* √R*: the largest overlap ξ_max = (5 m* v² / 4K)^{2/5}
+/// = (15 m* v² / (16 E* √R*))^{2/5}, and the contact time 2 I ξ_max / v,
+/// I = ∫₀¹ (1 − u^{5/2})^{−1/2} du = (2/5) Γ(2/5) Γ(1/2) / Γ(9/10)
+/// (= 2.868 (m*² / (R* E*² v))^{1/5}).
+#[derive(Debug, Clone, Copy)]
+pub struct HertzImpact {
+    pub k: f64,
+    pub m_eff: f64,
+}
+
+impl HertzImpact {
+    /// ∫₀¹ (1 − u^{5/2})^{−1/2} du.
+    pub const I: f64 = 1.471_637_592_162_352;
+    pub fn max_overlap(&self, v: f64) -> f64 {
+        (1.25 * self.m_eff * v * v / self.k).powf(0.4)
+    }
+    pub fn contact_time(&self, v: f64) -> f64 {
+        2.0 * Self::I * self.max_overlap(v) / v
+    }
+    /// dF/dξ at the largest overlap: the stiffest the contact gets.
+    pub fn peak_stiffness(&self, v: f64) -> f64 {
+        1.5 * self.k * self.max_overlap(v).sqrt()
+    }
+    /// The length L = (m* v² / K)^{2/5} of [`HertzShape`]'s units.
+    pub fn length(&self, v: f64) -> f64 {
+        (self.m_eff * v * v / self.k).powf(0.4)
+    }
+    /// (duration [s], largest overlap [m], restitution) of the damped
+    /// impact at speed v, from its shape.
+    pub fn damped(&self, shape: &HertzShape, v: f64) -> (f64, f64, f64) {
+        let l = self.length(v);
+        (
+            shape.duration * l / v,
+            shape.max_overlap * l,
+            shape.restitution,
+        )
     }
 }
 

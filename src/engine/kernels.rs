@@ -160,7 +160,7 @@ macro_rules! region_body {
             // Bounds the compiler can see: no check per bead below. (A
             // partner j > i may lie past the chunk's beads: its radius is
             // read from the whole array.)
-            let all_radius = &radius[..];
+            let (all_radius, all_mass) = (&radius[..], &mass[..]);
             let radius = &radius[..hi];
             let start = if hi > lo { &nl.start[..hi + 1] } else { &[] };
             for i in range {
@@ -185,13 +185,22 @@ macro_rules! region_body {
                     // slot is fresh). Read in the list's order.
                     let held = unsafe { tc.at(k) };
                     let was = diss && !$init && *held & HELD_FORCE != 0;
+                    // The contact's own coefficients (Hertz: of R* and m*).
+                    let coef = || {
+                        if N::PER_CONTACT {
+                            let (mi, mj) = unsafe { (ld(all_mass, i), ld(all_mass, j)) };
+                            N::of_contact(&c, ri * rj / rs, mi * mj / (mi + mj))
+                        } else {
+                            c
+                        }
+                    };
                     if r2 >= rs * rs {
                         // A pair apart now and then leaves its slots as
                         // they are: zero.
                         if *held != 0 {
                             if *held & HELD_FORCE != 0 {
                                 if was {
-                                    e_i += switching::<N>(&c, xn, i, j, rs, rs - r2.sqrt());
+                                    e_i += switching::<N>(&coef(), xn, i, j, rs, rs - r2.sqrt());
                                 }
                                 let slot = unsafe { ld(&nl.rev_slot, k) } as usize;
                                 unsafe { *fp.at(slot * st) = V3::zeros() };
@@ -224,10 +233,13 @@ macro_rules! region_body {
                     } else {
                         &mut dummy
                     };
-                    if diss && !$init && !was {
-                        e_i += switching::<N>(&c, xn, i, j, rs, rs - r);
+                    let cc = coef();
+                    // The springs' quadrature error where the contact began
+                    // (a nonlinear spring's at every step in touch).
+                    if diss && !$init && (!was || !N::EXACT_TRAPEZOID) {
+                        e_i += switching::<N>(&cc, xn, i, j, rs, rs - r);
                     }
-                    let k = contact_parts::<N, T, DAMP, CLAMP>(&c, rs - r, &nrm, &vc, shear, dt);
+                    let k = contact_parts::<N, T, DAMP, CLAMP>(&cc, rs - r, &nrm, &vc, shear, dt);
                     *f = k.force;
                     f_i += k.force;
                     if DAMP {
@@ -267,6 +279,12 @@ macro_rules! region_body {
                     let r2 = d.norm_squared();
                     let rs = radius[i] + rb;
                     let was = diss && !$init && nonzero(unsafe { &*cf.get(slot) });
+                    let cb = if N::PER_CONTACT {
+                        let (mi, mb) = (mass[i], lg.mass[lb]);
+                        N::of_contact(&cb, radius[i] * rb / rs, mi * mb / (mi + mb))
+                    } else {
+                        cb
+                    };
                     // The ball's position of the last step (the large
                     // bodies keep theirs in `xn` until they are stepped).
                     let gap_then = || rs - (unsafe { *xn.get(i) } - lg.xn[lb]).norm();
@@ -300,7 +318,7 @@ macro_rules! region_body {
                     } else {
                         &mut dummy
                     };
-                    if diss && !$init && !was {
+                    if diss && !$init && (!was || !N::EXACT_TRAPEZOID) {
                         let e = N::quadrature_error(&cb, gap_then(), rs - r);
                         unsafe { *work.at(i) -= e };
                     }
@@ -390,6 +408,7 @@ macro_rules! region_body {
                                 vpi,
                                 &wpi,
                                 radius[i],
+                                mass[i],
                                 shear,
                                 dt,
                             );
@@ -412,7 +431,7 @@ macro_rules! region_body {
                             0
                         };
                         (fw, tw, _) = wall_contacts::<N, T, DAMP, CLAMP>(
-                            &walls, &cw, mask, pos, None, vpi, &wpi, radius[i], shear, dt,
+                            &walls, &cw, mask, pos, None, vpi, &wpi, radius[i], mass[i], shear, dt,
                         );
                         f += fw;
                         tq += tw;

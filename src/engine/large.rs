@@ -100,6 +100,12 @@ impl World {
                     vc -= (lg.wp[b] * rb + lg.wp[b2] * lg.radius[b2]).cross(&nrm);
                 }
                 let mut s = V3::zeros();
+                let c = if N::PER_CONTACT {
+                    let (m1, m2) = (lg.mass[b], lg.mass[b2]);
+                    N::of_contact(&c, rb * lg.radius[b2] / rs, m1 * m2 / (m1 + m2))
+                } else {
+                    c
+                };
                 let k = contact_parts::<N, T, DAMP, CLAMP>(&c, rs - r, &nrm, &vc, &mut s, dt);
                 fb += k.force;
                 pb += k.normal_power;
@@ -123,6 +129,7 @@ impl World {
                 &vb,
                 &w,
                 rb,
+                lg.mass[b],
                 shear,
                 dt,
             );

@@ -15,15 +15,19 @@ use std::fmt;
 use serde::{Deserialize, Serialize};
 
 use super::bodies::BodyInit;
-use super::contact::Oscillator;
+use super::contact::{HertzImpact, Oscillator, PairCoef, hertz_restitution};
 use super::generate::needed_height;
 use super::integrate;
-use crate::scenario::params::{Material, Params, Profile, Scheme};
+use super::world::Model;
+use crate::scenario::params::{Material, MaterialSpec, Normal, Params, Profile, Scheme};
 
 /// The dense-packing factor on ω0 (and ζ).
 pub const DENSE_FACTOR: f64 = SQRT_2;
 /// Fewer steps per contact than this: inaccurate.
 pub const MIN_STEPS_PER_CONTACT: f64 = 20.0;
+/// The slowest approach a Hertz contact is checked at [m/s] (its stiffness
+/// at the largest overlap vanishes with the speed).
+const MIN_HERTZ_SPEED: f64 = 1e-3;
 /// A predicted overlap above this fraction of the smaller radius: inaccurate.
 pub const MAX_OVERLAP_FRACTION: f64 = 0.1;
 /// Runs of more steps than this are refused unless allowed.
@@ -92,6 +96,12 @@ pub struct PairRow {
     pub limit_dt: Option<f64>,
     pub verdict: Verdict,
     pub findings: Vec<Finding>,
+    /// Under the Hertz law, the Rayleigh time of the pair's smaller body
+    /// [s] (`kn` and `gamma` are then the contact's stiffness dF/dξ and
+    /// dashpot at its largest overlap, `contact_time` and `max_overlap`
+    /// Hertz's undamped closed forms at the approach speed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rayleigh_time: Option<f64>,
 }
 
 /// The preflight of one scene.
@@ -272,12 +282,65 @@ struct Contact {
     /// How much of a step's predicted relative motion the study's stale
     /// evaluation sees: (m_i² + m_j²)/(m_i + m_j)², 1 at a wall.
     weight: f64,
+    /// Under the Hertz law: the contact's own law, of which `kn` and
+    /// `gamma` are the linearisation at its largest overlap.
+    hertz: Option<HertzContact>,
+}
+
+/// A Hertz contact of the preflight: K = (4/3) E* √R*, the dashpot's ĉ,
+/// and the Rayleigh time of its smaller body.
+#[derive(Clone, Copy)]
+struct HertzContact {
+    k: f64,
+    c_hat: f64,
+    rayleigh: f64,
+}
+
+/// A Hertz contact of pair coefficients `pc` (`contact::hertz_pair`) and
+/// reduced radius `r_eff`, linearised where it is stiffest: k_n = dF/dξ
+/// and the dashpot at the largest overlap of an undamped impact at the
+/// contact's top speed.
+fn linearise(c: &mut Contact, pc: &PairCoef, r_eff: f64, rayleigh: f64) {
+    let k = pc.kn * r_eff.sqrt();
+    let hi = HertzImpact { k, m_eff: c.m_eff };
+    let v = c.speed.max(MIN_HERTZ_SPEED);
+    let xi = hi.max_overlap(v);
+    c.kn = hi.peak_stiffness(v);
+    c.gamma = pc.gamma * (k * c.m_eff).sqrt() * xi.sqrt().sqrt();
+    c.hertz = Some(HertzContact {
+        k,
+        c_hat: pc.gamma,
+        rayleigh,
+    });
+}
+
+/// The probe's two beads under the Hertz law (see [`linearise`]).
+fn hertz_probe(p: &Params, mut c: Contact) -> Contact {
+    if p.contact.normal == Normal::Hertz {
+        let pc = Model::from_params(p).bead_bead;
+        let m = 2.0 * c.m_eff;
+        let mat = p.bed.material.as_ref().and_then(|n| p.materials.get(n));
+        let r = c.r_small;
+        let ray = mat.map_or(f64::INFINITY, |mat| {
+            rayleigh_time(mat, r, m / (4.0 / 3.0 * PI * r * r * r))
+        });
+        linearise(&mut c, &pc, 0.5 * r, ray);
+    }
+    c
+}
+
+/// Rayleigh time of a sphere of radius r and density ρ of a material:
+/// π r √(ρ/G) / (0.1631 ν + 0.8766), G = E / (2 (1 + ν)), the time a
+/// shear wave takes over it (LIGGGHTS and EDEM quote dt as a fraction).
+pub fn rayleigh_time(m: &MaterialSpec, r: f64, density: f64) -> f64 {
+    let g = m.youngs_modulus / (2.0 * (1.0 + m.poisson_ratio));
+    PI * r * (density / g).sqrt() / (0.1631 * m.poisson_ratio + 0.8766)
 }
 
 fn row(c: Contact, p: &Params, dt: f64, clamp: bool) -> PairRow {
     let o = Oscillator::new(c.kn, c.gamma, c.m_eff);
     let zeta = o.zeta();
-    let (contact_time, restitution) = if zeta < 1.0 {
+    let (mut contact_time, mut restitution) = if zeta < 1.0 {
         if clamp {
             o.clamped()
         } else {
@@ -286,8 +349,22 @@ fn row(c: Contact, p: &Params, dt: f64, clamp: bool) -> PairRow {
     } else {
         (PI / o.omega0, 0.0)
     };
+    let mut max_ov = max_overlap(&o, c.speed);
+    if let Some(h) = c.hertz {
+        // Hertz's own closed forms at the top speed (undamped: the
+        // damped contact is a little shorter and shallower), the
+        // restitution its dashpot was solved for. The stability limit
+        // stays the linearisation's, at the stiffest point.
+        let hi = HertzImpact {
+            k: h.k,
+            m_eff: c.m_eff,
+        };
+        let v = c.speed.max(MIN_HERTZ_SPEED);
+        contact_time = hi.contact_time(v);
+        max_ov = hi.max_overlap(v);
+        restitution = hertz_restitution(h.c_hat, clamp);
+    }
     let steps_per_contact = contact_time / dt;
-    let max_ov = max_overlap(&o, c.speed);
     let overlap_fraction = max_ov / c.r_small;
     let f = DENSE_FACTOR;
     let omega_dt = f * o.omega0 * dt;
@@ -347,7 +424,24 @@ fn row(c: Contact, p: &Params, dt: f64, clamp: bool) -> PairRow {
             ),
         );
     }
+    if let Some(h) = c.hertz
+        && dt > 0.2 * h.rayleigh
+    {
+        // A rule of thumb for a body's own elastic waves; the verdict is
+        // the contact's (its steps and stability at its stiffest), which a
+        // stiff body against a soft one does not reach.
+        flag(
+            Verdict::Ok,
+            format!(
+                "{}: dt is {:.2} of the Rayleigh time {:.3e} s (LIGGGHTS and EDEM advise at most 0.2; the verdict here is the contact's own: its steps per contact and its stability at the largest overlap)",
+                c.pair,
+                dt / h.rayleigh,
+                h.rayleigh
+            ),
+        );
+    }
     PairRow {
+        rayleigh_time: c.hertz.map(|h| h.rayleigh),
         pair: c.pair,
         m_eff: c.m_eff,
         kn: c.kn,
@@ -382,7 +476,11 @@ fn contacts(p: &Params, bodies: Option<&[BodyInit]>) -> Vec<Contact> {
             speed: p.probe.speed,
             // Two equal beads: the study's stale evaluation sees half.
             weight: 0.5,
-        }];
+            hertz: None,
+        }]
+        .into_iter()
+        .map(|c| hertz_probe(p, c))
+        .collect();
     }
     let g = gravity(p);
     let walls = p.container.walls || p.container.floor;
@@ -396,31 +494,53 @@ fn contacts(p: &Params, bodies: Option<&[BodyInit]>) -> Vec<Contact> {
     let study = p.profile == Profile::StudyCode;
     // `m`: the two bodies' masses (a wall: infinite), and the effective
     // mass when it is not m_i m_j / (m_i + m_j).
-    let mut push =
-        |pair: String, c: (f64, f64), m: (f64, f64, Option<f64>), r_small: f64, speed: f64| {
-            let (mi, mj, m_row) = m;
-            let m_eff = m_row.unwrap_or(if mj.is_infinite() {
-                mi
-            } else if mi == mj {
-                0.5 * mi
-            } else {
-                mi * mj / (mi + mj)
-            });
-            let weight = if mj.is_infinite() {
-                1.0
-            } else {
-                (mi * mi + mj * mj) / ((mi + mj) * (mi + mj))
-            };
-            out.push(Contact {
-                pair,
-                kn: c.0,
-                gamma: c.1,
-                m_eff,
-                r_small,
-                speed,
-                weight,
-            })
+    // Under the Hertz law, each pair's coefficients as the engine takes
+    // them (`Model`), and the Rayleigh time of a body of a material.
+    let model = (p.contact.normal == Normal::Hertz).then(|| Model::from_params(p));
+    let rayleigh = |name: &Option<String>, m: f64, r: f64| {
+        let mat = name.as_ref().and_then(|n| p.materials.get(n));
+        mat.map_or(f64::INFINITY, |mat| {
+            rayleigh_time(mat, r, m / (4.0 / 3.0 * PI * r * r * r))
+        })
+    };
+    let hz = |pc: fn(&Model) -> PairCoef, r_eff: f64, rayleigh: f64| {
+        model.as_ref().map(|m| (pc(m), r_eff, rayleigh))
+    };
+    #[allow(clippy::type_complexity)]
+    let mut push = |pair: String,
+                    c: (f64, f64),
+                    m: (f64, f64, Option<f64>),
+                    r_small: f64,
+                    speed: f64,
+                    hz: Option<(PairCoef, f64, f64)>| {
+        let (mi, mj, m_row) = m;
+        let m_eff = m_row.unwrap_or(if mj.is_infinite() {
+            mi
+        } else if mi == mj {
+            0.5 * mi
+        } else {
+            mi * mj / (mi + mj)
+        });
+        let weight = if mj.is_infinite() {
+            1.0
+        } else {
+            (mi * mi + mj * mj) / ((mi + mj) * (mi + mj))
         };
+        let mut contact = Contact {
+            pair,
+            kn: c.0,
+            gamma: c.1,
+            m_eff,
+            r_small,
+            speed,
+            weight,
+            hertz: None,
+        };
+        if let Some((pc, r_eff, rayleigh)) = hz {
+            linearise(&mut contact, &pc, r_eff, rayleigh);
+        }
+        out.push(contact)
+    };
     let bb = (p.bead.kn, p.bead.gamma);
     // The study's walls: the dashpot's sign flipped.
     let wall_sign = if study { -1.0 } else { 1.0 };
@@ -440,12 +560,14 @@ fn contacts(p: &Params, bodies: Option<&[BodyInit]>) -> Vec<Contact> {
             } else {
                 format!("heaviest, d {:.4} m", 2.0 * r)
             };
+            let ray = rayleigh(&p.bed.material, *m, *r);
             push(
                 format!("bead-bead ({tag})"),
                 bb,
                 (*m, *m, None),
                 *r,
                 bead_speed,
+                hz(|m| m.bead_bead, 0.5 * r, ray),
             );
             if walls {
                 push(
@@ -454,6 +576,7 @@ fn contacts(p: &Params, bodies: Option<&[BodyInit]>) -> Vec<Contact> {
                     (*m, f64::INFINITY, None),
                     *r,
                     bead_speed,
+                    hz(|m| m.bead_wall, *r, ray),
                 );
             }
             if let Some((mb, rb, vb)) = ball {
@@ -470,6 +593,7 @@ fn contacts(p: &Params, bodies: Option<&[BodyInit]>) -> Vec<Contact> {
                         (*m, mb, Some(m_row)),
                         r.min(rb),
                         vb,
+                        None,
                     );
                 } else {
                     push(
@@ -478,6 +602,7 @@ fn contacts(p: &Params, bodies: Option<&[BodyInit]>) -> Vec<Contact> {
                         (*m, mb, None),
                         r.min(rb),
                         vb,
+                        hz(|m| m.ball_bead, r * rb / (r + rb), ray),
                     );
                 }
             }
@@ -486,7 +611,15 @@ fn contacts(p: &Params, bodies: Option<&[BodyInit]>) -> Vec<Contact> {
     if let Some((mb, rb, vb)) = ball
         && walls
     {
-        push("ball-wall".into(), lw, (mb, f64::INFINITY, None), rb, vb);
+        let ray = rayleigh(&p.ball.material, mb, rb);
+        push(
+            "ball-wall".into(),
+            lw,
+            (mb, f64::INFINITY, None),
+            rb,
+            vb,
+            hz(|m| m.ball_wall, rb, ray),
+        );
     }
     out
 }
@@ -678,6 +811,22 @@ impl fmt::Display for Preflight {
                 r.limit_dt.map_or("-".into(), |d| format!("{d:.3e}")),
                 r.verdict.name()
             )?;
+        }
+        if self.rows.iter().any(|r| r.rayleigh_time.is_some()) {
+            writeln!(
+                f,
+                "Hertz: ω0, ζ and the limit at each contact's largest overlap (its stiffest); t_c and ξmax Hertz's at v, e the materials'"
+            )?;
+            for r in &self.rows {
+                if let Some(t) = r.rayleigh_time {
+                    writeln!(
+                        f,
+                        "  {:<32} Rayleigh time {t:.3e} s: dt = {:.3} of it",
+                        r.pair,
+                        self.dt / t
+                    )?;
+                }
+            }
         }
         writeln!(
             f,

@@ -13,12 +13,12 @@ use serde::{Deserialize, Serialize};
 
 use super::V3;
 use super::bodies::BodyInit;
-use super::contact::Oscillator;
+use super::contact::{Hertz, HertzImpact, HertzShape, Normal, Oscillator};
 use super::generate::uniform;
 use super::observe::{Phase, Sample};
 use super::run::{EnergyBook, Instability, PhaseOutcome, Sink, StopReason};
 use super::world::{Model, Walls, World};
-use crate::scenario::params::{Material, Params};
+use crate::scenario::params::{Material, Normal as NormalKind, Params};
 
 /// What a collision probe measured, next to the closed forms (SPEC §6).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -94,10 +94,28 @@ pub fn collision(p: &Params, sink: &mut dyn Sink) -> (PhaseOutcome, CollisionMet
     let clamp = w.model.clamp;
     let m_eff = 0.5 * bodies[0].mass;
     let o = Oscillator::new(c.kn, c.gamma, m_eff);
-    let (tc_exact, e_exact) = if clamp {
-        o.clamped()
+    let hertz = w.model.normal == NormalKind::Hertz;
+    // Hertz: the contact's own K and G (R* = r/2, m* = m/2).
+    let hc = Hertz::of_contact(&c, 0.5 * bodies[0].radius, m_eff);
+    let (tc_exact, e_exact, ov_exact) = if hertz {
+        let hi = HertzImpact { k: hc.kn, m_eff };
+        let v = p.probe.speed;
+        if c.gamma == 0.0 {
+            // Undamped: the closed forms.
+            (hi.contact_time(v), 1.0, hi.max_overlap(v))
+        } else {
+            // Damped: the reference solution of its dimensionless shape
+            // (RK4 at 16 000 steps per contact), e the one requested.
+            let (t, ov, e) = hi.damped(&HertzShape::of(c.gamma, clamp), v);
+            (t, e, ov)
+        }
     } else {
-        (o.contact_time(), o.restitution())
+        let (t, e) = if clamp {
+            o.clamped()
+        } else {
+            (o.contact_time(), o.restitution())
+        };
+        (t, e, super::preflight::max_overlap(&o, p.probe.speed))
     };
     let sample_every = ((p.output.sample_every / dt).round() as u64).max(1);
     let max_steps = (p.stop.max_time / dt).round() as u64;
@@ -115,8 +133,14 @@ pub fn collision(p: &Params, sink: &mut dyn Sink) -> (PhaseOutcome, CollisionMet
         let n = d / r;
         let gap = r - b.radius[0] - b.radius[1];
         let vn = (b.v[1] - b.v[0]).dot(&n);
-        // The normal force on bead 1 (n from bead 0 to 1): k_n ξ − γ v_n.
-        let force = c.kn * (-gap) - c.gamma * vn;
+        // The normal force on bead 1 (n from bead 0 to 1): k_n ξ − γ v_n,
+        // or Hertz's K ξ^{3/2} − G ξ^{1/4} v_n.
+        let force = if hertz {
+            let xi = (-gap).max(0.0);
+            Hertz::elastic(&hc, xi) - Hertz::damping(&hc, xi, vn)
+        } else {
+            c.kn * (-gap) - c.gamma * vn
+        };
         (gap, vn, force)
     };
     let (mut g_prev, _, mut f_prev) = state(&w);
@@ -199,7 +223,7 @@ pub fn collision(p: &Params, sink: &mut dyn Sink) -> (PhaseOutcome, CollisionMet
         contact_time: t_start.zip(end).map(|(s, e)| e - s),
         contact_time_exact: tc_exact,
         max_overlap: if peak.1 { Some(peak.0) } else { max_step },
-        max_overlap_exact: super::preflight::max_overlap(&o, p.probe.speed),
+        max_overlap_exact: ov_exact,
     };
     let out = PhaseOutcome {
         phase: Phase::Shot,

@@ -123,6 +123,7 @@ pub fn wall_forces<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bool
     v: &V3,
     w: &V3,
     r: f64,
+    m: f64,
     shear: &mut [V3; 5],
     dt: f64,
 ) -> (V3, V3) {
@@ -131,11 +132,12 @@ pub fn wall_forces<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bool
     } else {
         0
     };
-    let (f, t, _) = wall_contacts::<N, T, DAMP, CLAMP>(walls, c, mask, x, None, v, w, r, shear, dt);
+    let (f, t, _) =
+        wall_contacts::<N, T, DAMP, CLAMP>(walls, c, mask, x, None, v, w, r, m, shear, dt);
     (f, t)
 }
 
-/// [`wall_forces`] on the planes of `mask` ([`Walls::near_mask`]; the
+/// [`wall_forces`] (`m` the body's mass) on the planes of `mask` ([`Walls::near_mask`]; the
 /// history of every other plane is zeroed), and with `book` = the body's
 /// position of the last step the walls' springs' quadrature error over the
 /// step (see `kernels::switching`) for every plane it began or ended
@@ -152,9 +154,16 @@ pub fn wall_contacts<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bo
     v: &V3,
     w: &V3,
     r: f64,
+    m: f64,
     shear: &mut [V3; 5],
     dt: f64,
 ) -> (V3, V3, f64) {
+    // A plane is a sphere of infinite radius and mass: R* = r, m* = m.
+    let c = &if N::PER_CONTACT {
+        N::of_contact(c, r, m)
+    } else {
+        *c
+    };
     let mut f = V3::zeros();
     let mut t = V3::zeros();
     if T::HISTORY {
@@ -174,7 +183,7 @@ pub fn wall_contacts<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bo
         let xi = r - sign * (x[axis] - pos);
         if let Some(then) = book {
             let then = r - sign * (then[axis] - pos);
-            if (then > 0.0) != (xi > 0.0) {
+            if (then > 0.0) != (xi > 0.0) || (!N::EXACT_TRAPEZOID && then > 0.0) {
                 e += N::quadrature_error(c, then, xi);
             }
         }

@@ -16,7 +16,8 @@ use std::time::Instant;
 use super::V3;
 use super::bodies::{Bodies, BodyInit, Layout};
 use super::contact::{
-    CoulombTangential, Hooke, NoTangential, Normal, PairCoef, PaperTangential, Tangential,
+    CoulombTangential, Hertz, Hooke, NoTangential, Normal, PairCoef, PaperTangential, Tangential,
+    hertz_pair,
 };
 use super::integrate::{Beeman, Gear, Scheme, SymplecticEuler, Verlet};
 use super::neighbor::VerletList;
@@ -73,8 +74,38 @@ impl Model {
         // switch the dashpot on.
         let walls_any = p.container.walls || p.container.floor;
         let ball = p.ball.enabled || p.bodies.iter().any(|b| b.material == Material::Ball);
+        let mut coef: [PairCoef; 4] = pairs.map(Into::into);
+        if p.contact.normal == NormalKind::Hertz {
+            // Each pair from its two materials (validated: every body the
+            // scene has names one; a pair that cannot occur takes the
+            // bed's, unused).
+            let of = |name: &Option<String>| {
+                name.as_ref()
+                    .or(p.bed.material.as_ref())
+                    .and_then(|n| p.materials.get(n))
+                    .copied()
+                    .unwrap_or(crate::scenario::params::MaterialSpec {
+                        youngs_modulus: 1.0,
+                        poisson_ratio: 0.0,
+                        restitution: 1.0,
+                        friction: 0.0,
+                    })
+            };
+            let (bed, wall, lb) = (
+                of(&p.bed.material),
+                of(&p.container.material),
+                of(&p.ball.material),
+            );
+            let clamp = p.contact.clamp;
+            coef = [
+                hertz_pair(&bed, &bed, clamp),
+                hertz_pair(&bed, &wall, clamp),
+                hertz_pair(&lb, &bed, clamp),
+                hertz_pair(&lb, &wall, clamp),
+            ];
+        }
         let (ball_bead, bead_ball) = match p.profile {
-            Profile::Default => (pairs[2].into(), pairs[2].into()),
+            Profile::Default => (coef[2], coef[2]),
             Profile::StudyCode => super::study::ball_bead_sides(p),
         };
         Model {
@@ -82,7 +113,7 @@ impl Model {
             normal: p.contact.normal,
             tangential: p.contact.tangential,
             clamp: p.contact.clamp,
-            damped: pairs
+            damped: coef
                 .iter()
                 .zip([true, walls_any, ball, ball && walls_any])
                 .any(|(c, present)| present && c.gamma != 0.0),
@@ -95,11 +126,11 @@ impl Model {
             ),
             skin: p.neighbor.skin,
             simd: simd_available(),
-            bead_bead: pairs[0].into(),
-            bead_wall: pairs[1].into(),
+            bead_bead: coef[0],
+            bead_wall: coef[1],
             ball_bead,
             bead_ball,
-            ball_wall: pairs[3].into(),
+            ball_wall: coef[3],
         }
     }
 
@@ -463,6 +494,11 @@ impl World {
         }
         match self.model.normal {
             NormalKind::Hooke => go_t!(Hooke),
+            // Validated: the Hertz law has no tangential law yet.
+            NormalKind::Hertz => {
+                assert_eq!(self.model.tangential, TangentialKind::None);
+                go_s!(Hertz, NoTangential)
+            }
         }
     }
 
@@ -641,13 +677,15 @@ impl World {
         let mut elastic = 0.0;
         let mut elastic_walls = 0.0;
         let c = &self.model;
-        let energy = |xi: f64, pc: &PairCoef| match c.normal {
+        // A contact's spring energy; `r_eff` its reduced radius (Hertz).
+        let energy = |xi: f64, pc: &PairCoef, r_eff: f64| match c.normal {
             NormalKind::Hooke => Hooke::energy(pc, xi),
+            NormalKind::Hertz => Hertz::energy(&Hertz::of_contact(pc, r_eff, 1.0), xi),
         };
-        let mut note = |xi: f64, d: f64, pc: &PairCoef| {
+        let mut note = |xi: f64, d: f64, pc: &PairCoef, r_eff: f64| {
             contacts += 1;
             max_ratio = max_ratio.max(xi / d);
-            let e = energy(xi, pc);
+            let e = energy(xi, pc, r_eff);
             elastic += e;
             e
         };
@@ -658,13 +696,19 @@ impl World {
                 let rs = b.radius[i] + b.radius[j];
                 let r = (b.x[i] - b.x[j]).norm();
                 if r < rs {
-                    note(rs - r, 2.0 * b.radius[i].min(b.radius[j]), &c.bead_bead);
+                    let r_eff = b.radius[i] * b.radius[j] / rs;
+                    note(
+                        rs - r,
+                        2.0 * b.radius[i].min(b.radius[j]),
+                        &c.bead_bead,
+                        r_eff,
+                    );
                 }
             }
             for &(_, axis, pos, sign) in c.walls.planes() {
                 let xi = b.radius[i] - sign * (b.x[i][axis] - pos);
                 if xi > 0.0 {
-                    elastic_walls += note(xi, 2.0 * b.radius[i], &c.bead_wall);
+                    elastic_walls += note(xi, 2.0 * b.radius[i], &c.bead_wall, b.radius[i]);
                 }
             }
         }
@@ -675,13 +719,19 @@ impl World {
                 let rs = b.radius[i] + lg.radius[k];
                 let r = (b.x[i] - lg.x[k]).norm();
                 if r < rs {
-                    note(rs - r, 2.0 * b.radius[i].min(lg.radius[k]), &c.ball_bead);
+                    let r_eff = b.radius[i] * lg.radius[k] / rs;
+                    note(
+                        rs - r,
+                        2.0 * b.radius[i].min(lg.radius[k]),
+                        &c.ball_bead,
+                        r_eff,
+                    );
                 }
             }
             for &(_, axis, pos, sign) in c.walls.planes() {
                 let xi = lg.radius[k] - sign * (lg.x[k][axis] - pos);
                 if xi > 0.0 {
-                    elastic_walls += note(xi, 2.0 * lg.radius[k], &c.ball_wall);
+                    elastic_walls += note(xi, 2.0 * lg.radius[k], &c.ball_wall, lg.radius[k]);
                 }
             }
         }

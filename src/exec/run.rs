@@ -115,6 +115,12 @@ fn model_name(p: &Params) -> String {
         p.contact.tangential, p.contact.clamp, p.integrator.scheme, p.integrator.dt
     )
     .to_lowercase();
+    // The normal law is named when it is not the linear one (the strings
+    // of Hooke runs are those they always were).
+    let m = match p.contact.normal {
+        crate::scenario::params::Normal::Hooke => m,
+        crate::scenario::params::Normal::Hertz => format!("normal=hertz {m}"),
+    };
     if p.profile.is_default() {
         m
     } else {

@@ -57,6 +57,27 @@ pub enum ScenarioError {
     },
 }
 
+/// The keys of the linear contact law (each pair's k_n, k_t, γ, μ), which
+/// the Hertz law replaces by materials.
+const LINEAR_KEYS: [&str; 16] = [
+    "bead.kn",
+    "bead.kt",
+    "bead.gamma",
+    "bead.mu",
+    "wall.kn",
+    "wall.kt",
+    "wall.gamma",
+    "wall.mu",
+    "ball.kn",
+    "ball.kt",
+    "ball.gamma",
+    "ball.mu",
+    "ball.wall_kn",
+    "ball.wall_kt",
+    "ball.wall_gamma",
+    "ball.wall_mu",
+];
+
 /// Line and column (1-based) of a byte offset.
 pub fn line_col(text: &str, offset: usize) -> (usize, usize) {
     let off = offset.min(text.len());
@@ -300,6 +321,36 @@ pub fn load_str(text: &str, path: &Path, sets: &[String]) -> Result<Scenario, Sc
             || env_given.iter().any(under)
     };
     let from_profile = apply_profile_defaults(&mut params, given);
+    // The two styles of contact parameters are not mixed: under the Hertz
+    // law a pair's stiffness, damping and friction come from its
+    // materials, and a linear-law key given beside it is an error (its
+    // value would be silently unused).
+    if params.contact.normal == super::params::Normal::Hertz
+        && let Some(key) = LINEAR_KEYS.iter().find(|k| given(k))
+    {
+        let why = "is a key of the linear law; under contact.normal = \"hertz\" each pair's stiffness, damping and friction come from [materials] (E, ν, e, μ) named by bed.material, ball.material and box.material: remove it";
+        let value = flatten(&serde_json::to_value(&params).unwrap_or_default())
+            .get(*key)
+            .map_or(String::new(), |v| v.to_string());
+        let span = find_span(root.get_ref(), key);
+        if span.is_some() {
+            return Err(invalid(&p, text, span, key, &value, why));
+        }
+        let place = if set_keys.iter().any(|s| s == key) {
+            format!("--set {key}")
+        } else {
+            format!(
+                "environment variable CANNONBALL_{}",
+                key.to_uppercase().replace('.', "__")
+            )
+        };
+        return Err(ScenarioError::Invalid {
+            place,
+            key: key.to_string(),
+            value,
+            why: why.into(),
+        });
+    }
     // Relative bed files are relative to the scenario's folder.
     if let Some(f) = &params.bed.file {
         let fp = Path::new(f);

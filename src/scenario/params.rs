@@ -56,6 +56,12 @@ pub struct Params {
     /// Numerical probes: scenes built to measure the integration against
     /// closed forms (SPEC §6).
     pub probe: Probe,
+    /// Named materials (`[materials.glass]`), read by the Hertz law
+    /// (`contact.normal = "hertz"`): the bed, the ball and the box name
+    /// theirs. Not written when empty, so the run ids of scenes without
+    /// materials are those they always had.
+    #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub materials: std::collections::BTreeMap<String, MaterialSpec>,
 }
 
 impl Default for Params {
@@ -79,6 +85,7 @@ impl Default for Params {
             output: Output::default(),
             bodies: Vec::new(),
             probe: Probe::default(),
+            materials: Default::default(),
         }
     }
 }
@@ -179,7 +186,7 @@ impl Profile {
 }
 
 /// Square box, open at the top (SPEC §1).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BoxParams {
     /// Side W of the square base [m], > 0. Default 0.4.
@@ -191,6 +198,10 @@ pub struct BoxParams {
     /// A body whose centre rises above this height [m] counts as escaped
     /// (there is no ceiling). > 0. Default 2.0.
     pub escape_height: f64,
+    /// The walls' and floor's material, a name in `[materials]` (the Hertz
+    /// law only: `contact.normal = "hertz"`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub material: Option<String>,
 }
 
 impl Default for BoxParams {
@@ -200,6 +211,7 @@ impl Default for BoxParams {
             walls: true,
             floor: true,
             escape_height: 2.0,
+            material: None,
         }
     }
 }
@@ -295,6 +307,11 @@ pub struct Bed {
     /// names a run of its own).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub generator: Option<BedGenerator>,
+    /// The beads' material, a name in `[materials]` (the Hertz law only:
+    /// `contact.normal = "hertz"`). The beads' masses still follow
+    /// `mass_rule`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub material: Option<String>,
 }
 
 impl Default for Bed {
@@ -310,6 +327,7 @@ impl Default for Bed {
             max_height: 2.0,
             attempts: 100,
             generator: None,
+            material: None,
         }
     }
 }
@@ -413,7 +431,7 @@ pair_table!(
 );
 
 /// The cannonball (SPEC §1) with its contact parameters.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Ball {
     /// Fire the ball after settling. Default true.
@@ -445,6 +463,11 @@ pub struct Ball {
     pub wall_gamma: f64,
     /// Ball–wall friction coefficient ("coulomb" only), ≥ 0. Default 0.5.
     pub wall_mu: f64,
+    /// The ball's material, a name in `[materials]` (the Hertz law only:
+    /// `contact.normal = "hertz"`, which replaces the k_n, k_t, γ and μ
+    /// keys above by the materials' E, ν, e and μ). Its mass is `mass`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub material: Option<String>,
 }
 
 impl Default for Ball {
@@ -466,6 +489,7 @@ impl Default for Ball {
             wall_kt: w.kt,
             wall_gamma: w.gamma,
             wall_mu: w.mu,
+            material: None,
         }
     }
 }
@@ -508,7 +532,7 @@ pub enum Tangential {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ContactModel {
-    /// Normal law: "hooke" (default, the only one today).
+    /// Normal law: "hooke" (default) or "hertz" (set by `[materials]`).
     pub normal: Normal,
     /// "paper" (default), "none" or "coulomb".
     pub tangential: Tangential,
@@ -527,13 +551,37 @@ impl Default for ContactModel {
     }
 }
 
-/// Normal contact law (SPEC §2). Hooke is the only one today; the slot is
-/// there so that a Hertz law is a local change (`engine::contact::Normal`).
+/// Normal contact law (SPEC §2; `engine::contact::Normal`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Normal {
-    /// Linear spring k_n ξ with the linear dashpot −γ v_n (paper eq. 1).
+    /// Linear spring k_n ξ with the linear dashpot −γ v_n (paper eq. 1),
+    /// set by each pair's k_n, k_t, γ and μ keys.
     Hooke,
+    /// Hertz: F_n = (4/3) E* √R* ξ^{3/2}, with the dashpot
+    /// −ĉ √(K m*) ξ^{1/4} v_n (K = (4/3) E* √R*: the Tsuji form, whose
+    /// restitution does not depend on the impact speed), ĉ solved so that
+    /// the pair's restitution is the one its materials give. Set by
+    /// `[materials]` (E, ν, e, μ) named by the bed, the ball and the box.
+    Hertz,
+}
+
+/// One material (`[materials.<name>]`), read by the Hertz law.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialSpec {
+    /// Young's modulus E [Pa], > 0.
+    pub youngs_modulus: f64,
+    /// Poisson's ratio ν, in (−1, 0.5).
+    pub poisson_ratio: f64,
+    /// Coefficient of restitution e of a head-on impact on the same
+    /// material, in (0, 1]. For unlike materials the pair's e is the
+    /// geometric mean √(e₁ e₂).
+    pub restitution: f64,
+    /// Friction coefficient μ, ≥ 0 (read by tangential laws that slide;
+    /// unlike materials: the geometric mean). Default 0.
+    #[serde(default)]
+    pub friction: f64,
 }
 
 /// Time-integration scheme (see `engine::integrate` for order, force calls

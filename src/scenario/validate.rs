@@ -1,7 +1,7 @@
 //! Physical sense of a parameter set, checked before anything runs. Each
 //! finding names the key, the value and the legal range.
 
-use super::params::{Limit, Params, Profile, Scheme, Tangential};
+use super::params::{Limit, Material, Normal, Params, Profile, Scheme, Tangential};
 
 /// Characters a scenario name may hold besides letters and digits.
 const NAME_PUNCT: &str = "-_.+=@,";
@@ -248,7 +248,7 @@ pub fn validate(p: &Params) -> Vec<Invalid> {
         let m = p.bed.mass_of(p.bed.d_lo);
         let z = p.bead.gamma / (2.0 * (p.bead.kn * 0.5 * m).sqrt());
         check(
-            z < 1.0,
+            z < 1.0 || p.contact.normal == Normal::Hertz,
             "bead.gamma",
             p.bead.gamma.to_string(),
             &format!(
@@ -333,6 +333,91 @@ pub fn validate(p: &Params) -> Vec<Invalid> {
             "output.trajectory_until",
             t.to_string(),
             "must be > 0 s",
+        );
+    }
+    for (name, m) in &p.materials {
+        let key = |k: &str| format!("materials.{name}.{k}");
+        check(
+            pos(m.youngs_modulus) && m.youngs_modulus.is_finite(),
+            &key("youngs_modulus"),
+            m.youngs_modulus.to_string(),
+            "must be > 0 Pa and finite",
+        );
+        check(
+            m.poisson_ratio > -1.0 && m.poisson_ratio < 0.5,
+            &key("poisson_ratio"),
+            m.poisson_ratio.to_string(),
+            "must be in (-1, 0.5)",
+        );
+        check(
+            m.restitution > 0.0 && m.restitution <= 1.0,
+            &key("restitution"),
+            m.restitution.to_string(),
+            "must be in (0, 1]",
+        );
+        check(
+            m.friction >= 0.0 && m.friction.is_finite(),
+            &key("friction"),
+            m.friction.to_string(),
+            "must be ≥ 0 and finite",
+        );
+    }
+    let hertz = p.contact.normal == Normal::Hertz;
+    // Which bodies the scene has, and so which materials it must name.
+    let named = [
+        ("bed.material", &p.bed.material, true, "the beads"),
+        (
+            "box.material",
+            &p.container.material,
+            p.container.walls || p.container.floor,
+            "the walls and floor",
+        ),
+        (
+            "ball.material",
+            &p.ball.material,
+            p.ball.enabled || p.bodies.iter().any(|b| b.material == Material::Ball),
+            "the ball",
+        ),
+    ];
+    for (key, name, present, what) in named {
+        match name {
+            Some(n) if !hertz => check(
+                false,
+                key,
+                format!("{n:?}"),
+                "names a material, which only the Hertz law reads: set contact.normal = \"hertz\" (the linear law takes each pair's kn, kt, gamma and mu)",
+            ),
+            Some(n) => {
+                let known: Vec<&str> = p.materials.keys().map(String::as_str).collect();
+                check(
+                    p.materials.contains_key(n),
+                    key,
+                    format!("{n:?}"),
+                    &format!("names no material of [materials] (there: {known:?})"),
+                );
+            }
+            None => check(
+                !(hertz && present),
+                key,
+                "unset".into(),
+                &format!(
+                    "must name the material of {what} in [materials]: contact.normal = \"hertz\" takes each pair's stiffness and damping from its materials"
+                ),
+            ),
+        }
+    }
+    if hertz {
+        check(
+            p.contact.tangential == Tangential::None,
+            "contact.tangential",
+            format!("{:?}", p.contact.tangential).to_lowercase(),
+            "must be \"none\" under contact.normal = \"hertz\" (the Mindlin tangential law is not built yet; \"coulomb\" and \"paper\" take a linear k_t)",
+        );
+        check(
+            p.profile == Profile::Default,
+            "contact.normal",
+            "\"hertz\"".into(),
+            "must be \"hooke\" under profile = \"study-code\" (the study's linear law)",
         );
     }
     for (k, b) in p.bodies.iter().enumerate() {

@@ -248,6 +248,7 @@ impl World {
                         &ui,
                         &V3::zeros(),
                         radius[i],
+                        0.0,
                         &mut none,
                         dt,
                     );
@@ -360,6 +361,7 @@ impl World {
                 &ul,
                 &V3::zeros(),
                 rl,
+                0.0,
                 &mut none,
                 dt,
             );

@@ -1,0 +1,370 @@
+#![allow(clippy::field_reassign_with_default)]
+//! The Hertz normal law with the Tsuji dashpot (issue 19), against closed
+//! forms computed here from E, ν, R and m (not from the engine's own): the
+//! undamped collision's contact time and largest overlap for every scheme,
+//! the restitution that the materials ask for over two decades of impact
+//! speed, the energy balance of a bed, and the scenario errors of the
+//! material style.
+
+mod common;
+
+use cannonball::engine::contact::{HertzShape, hertz_damping};
+use cannonball::engine::run::Collect;
+use cannonball::engine::simulate;
+use cannonball::scenario::Params;
+use cannonball::scenario::params::{MassRule, MaterialSpec, Normal, Scheme, Tangential};
+use common::*;
+
+const GLASS: MaterialSpec = MaterialSpec {
+    youngs_modulus: 5e7,
+    poisson_ratio: 0.22,
+    restitution: 1.0,
+    friction: 0.0,
+};
+
+/// A scene under the Hertz law, every body of material `m`.
+fn hertz(mut p: Params, m: MaterialSpec) -> Params {
+    p.contact.normal = Normal::Hertz;
+    p.contact.tangential = Tangential::None;
+    p.materials.insert("glass".into(), m);
+    p.bed.material = Some("glass".into());
+    p.container.material = Some("glass".into());
+    p.ball.material = Some("glass".into());
+    p
+}
+
+/// The two-bead probe of 5 mm glass beads meeting at `v`, `steps` steps per
+/// undamped contact time.
+fn probe(scheme: Scheme, m: MaterialSpec, v: f64, clamp: bool, steps: f64, seed: u64) -> Params {
+    let mut p = hertz(Params::default(), m);
+    p.probe.collision = true;
+    p.probe.speed = v;
+    p.bed.d_lo = 0.005;
+    p.bed.d_hi = 0.005;
+    p.bed.mass_rule = MassRule::Density;
+    p.bed.density = 2500.0;
+    p.contact.clamp = clamp;
+    p.integrator.scheme = scheme;
+    p.integrator.dt = closed_forms(&p, v).0 / steps;
+    p.stop.max_time = 100.0 * closed_forms(&p, v).0;
+    p.seed = seed;
+    p
+}
+
+/// ∫₀¹ (1 − u^{5/2})^{−1/2} du, by the midpoint rule in w (u = 1 − w²,
+/// which takes the singularity at u = 1 away).
+fn hertz_integral() -> f64 {
+    let n = 200_000;
+    let h = 1.0 / n as f64;
+    (0..n)
+        .map(|k| {
+            let w = (k as f64 + 0.5) * h;
+            let u: f64 = 1.0 - w * w;
+            2.0 * w / (1.0 - u.powf(2.5)).sqrt() * h
+        })
+        .sum()
+}
+
+/// (contact time, largest overlap) of the undamped collision of the
+/// probe's two beads at speed `v`: E* = E / (2 (1 − ν²)), R* = R/2,
+/// m* = m/2, ξ_max = (15 m* v² / (16 E* √R*))^{2/5}, t_c = 2 I ξ_max / v.
+fn closed_forms(p: &Params, v: f64) -> (f64, f64) {
+    let m = &p.materials["glass"];
+    let e_star = m.youngs_modulus / (2.0 * (1.0 - m.poisson_ratio * m.poisson_ratio));
+    let r_star = 0.25 * p.bed.d_lo;
+    let m_star = 0.5 * p.bed.mass_of(p.bed.d_lo);
+    let xi = (15.0 * m_star * v * v / (16.0 * e_star * r_star.sqrt())).powf(0.4);
+    (2.0 * hertz_integral() * xi / v, xi)
+}
+
+#[test]
+fn the_hertz_integral_is_the_one_of_the_textbook_contact_time() {
+    // t_c = 2.87 (m*² / (R* E*² v))^{1/5} (Johnson, Contact Mechanics §11.4):
+    // 2 I (15/16)^{2/5} = 2.868.
+    let c = 2.0 * hertz_integral() * (15.0f64 / 16.0).powf(0.4);
+    assert!((c - 2.868).abs() < 1e-3, "{c}");
+}
+
+#[test]
+fn the_undamped_hertz_collision_has_its_closed_form_time_and_overlap_for_every_scheme() {
+    for scheme in schemes() {
+        for seed in 1..=3 {
+            let v = 0.5;
+            let p = probe(scheme, GLASS, v, false, 200.0, seed);
+            let (tc, xi) = closed_forms(&p, v);
+            let (o, _, _) = simulate(&p, None, &mut Collect::default()).unwrap();
+            let m = o.collision.expect("a probe measures the collision");
+            let (t, x, e) = (
+                m.contact_time.unwrap(),
+                m.max_overlap.unwrap(),
+                m.restitution.unwrap(),
+            );
+            println!(
+                "{scheme:?} seed {seed}: t_c {t:.6e} (closed form {tc:.6e}), ξ_max {x:.6e} ({xi:.6e}), e {e:.6}"
+            );
+            assert!(rel(t, tc) < 0.01, "{scheme:?}: t_c {t} against {tc}");
+            assert!(rel(x, xi) < 0.01, "{scheme:?}: ξ_max {x} against {xi}");
+            assert!((e - 1.0).abs() < 0.01, "{scheme:?}: e {e}");
+            // The engine's own closed forms are these.
+            assert!(rel(m.contact_time_exact, tc) < 1e-6);
+            assert!(rel(m.max_overlap_exact, xi) < 1e-9);
+        }
+    }
+}
+
+#[test]
+fn the_hertz_restitution_is_the_requested_one_over_two_decades_of_impact_speed() {
+    for clamp in [false, true] {
+        for e in [0.9, 0.5, 0.2] {
+            let m = MaterialSpec {
+                restitution: e,
+                ..GLASS
+            };
+            for scheme in schemes() {
+                for v in [0.01, 0.1, 1.0] {
+                    let p = probe(scheme, m, v, clamp, 200.0, 7);
+                    let (o, _, _) = simulate(&p, None, &mut Collect::default()).unwrap();
+                    let got = o.collision.unwrap().restitution.unwrap();
+                    println!("clamp {clamp} e {e} {scheme:?} v {v}: {got:.5}");
+                    assert!(
+                        rel(got, e) < 0.02,
+                        "clamp {clamp}, {scheme:?} at {v} m/s: e = {got}, asked {e}"
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn the_tsuji_closed_form_gives_e_unclamped_and_the_clamp_takes_its_own_coefficient() {
+    // The shape of the impact (RK4 at 16 000 steps per contact) against e.
+    for e in [0.95, 0.8, 0.5, 0.2, 0.05] {
+        let free = HertzShape::of(hertz_damping(e, false), false);
+        assert!((free.restitution - e).abs() < 1e-5, "{e}: {free:?}");
+        let clamped = HertzShape::of(hertz_damping(e, true), true);
+        assert!((clamped.restitution - e).abs() < 1e-6, "{e}: {clamped:?}");
+        // The unclamped coefficient under the clamp bounces higher.
+        let wrong = HertzShape::of(hertz_damping(e, false), true).restitution;
+        // (0.9505 for 0.95; 0.55 for 0.5, 0.21 for 0.05.)
+        let more = if e <= 0.5 { 0.04 } else { 0.0 };
+        assert!(wrong > e + more, "{e}: {wrong}");
+    }
+    // No dashpot at e = 1; the undamped shape's own closed forms.
+    assert_eq!(hertz_damping(1.0, true), 0.0);
+    let s = HertzShape::of(0.0, false);
+    let xi = 1.25f64.powf(0.4);
+    assert!((s.max_overlap - xi).abs() < 1e-9, "{s:?}");
+    assert!(
+        (s.duration - 2.0 * hertz_integral() * xi).abs() < 1e-6,
+        "{s:?}"
+    );
+    assert!((s.restitution - 1.0).abs() < 1e-9, "{s:?}");
+}
+
+/// 64 glass beads dropped into a box under gravity (e = 0.5, no
+/// friction): the pairs' dissipation is their dashpots' alone (the
+/// remainder the book calls friction stays at the integrator's error: the
+/// Hertz springs' trapezoid error is corrected at every step in touch, not
+/// only where a contact begins or ends), and the energy balance closes.
+#[test]
+fn a_frictionless_hertz_bed_dissipates_by_its_dashpots_alone_and_closes_its_energy() {
+    let mut p = hertz(
+        Params::default(),
+        MaterialSpec {
+            restitution: 0.5,
+            ..GLASS
+        },
+    );
+    p.container.side = 0.04;
+    p.bed.count = 64;
+    p.bed.d_lo = 0.004;
+    p.bed.d_hi = 0.006;
+    p.bed.mass_rule = MassRule::Density;
+    p.bed.density = 2500.0;
+    p.ball.enabled = false;
+    p.settle.enabled = false;
+    p.integrator.scheme = Scheme::Verlet;
+    p.integrator.dt = 5e-6;
+    p.stop.min_time = 0.1;
+    p.stop.max_time = 0.1;
+    let mut c = Collect::default();
+    let (o, _, _) = simulate(&p, None, &mut c).unwrap();
+    let e = o.shot.unwrap().energy;
+    let last = c.samples.last().unwrap().obs;
+    println!("{e:?}, {} contacts at the end", last.contacts);
+    assert!(
+        last.contacts > 50,
+        "the beads must be in contact: {}",
+        last.contacts
+    );
+    assert!(e.dashpot_j > 0.1 * e.available_j, "{e:?}");
+    // The remainder (−0.9% here, −0.5% for the linear law on the same
+    // bed) is the dashpots' count by their power at the step's velocity
+    // against the work's trapezoid, and the normal turning within a step.
+    assert!(
+        e.friction_j.abs() < 0.02 * e.dashpot_j,
+        "frictionless pairs booked {:.3e} J beside their dashpots' {:.3e} J",
+        e.friction_j,
+        e.dashpot_j
+    );
+    assert!(e.max_residual_ratio < 1e-3, "{e:?}");
+}
+
+/// The book of one near-elastic collision (e = 0.999, head on: the normal
+/// does not turn, so nothing but the dashpot dissipates): at 20 steps per
+/// contact the pairs' remainder beside the dashpot's count stays under 3%
+/// of it for every scheme. Were the Hertz springs' trapezoid error
+/// corrected only where the contact begins and ends (as a linear spring's
+/// needs), it would be booked as dissipation: 21% under velocity Verlet.
+#[test]
+fn a_hertz_collision_books_its_dashpot_and_nothing_else() {
+    let m = MaterialSpec {
+        restitution: 0.999,
+        ..GLASS
+    };
+    for scheme in schemes() {
+        for seed in 1..=3 {
+            let p = probe(scheme, m, 0.5, false, 20.0, seed);
+            let (o, _, _) = simulate(&p, None, &mut Collect::default()).unwrap();
+            let e = o.shot.unwrap().energy;
+            println!(
+                "{scheme:?} seed {seed}: remainder {:.3e} J, dashpot {:.3e} J, residual {:.2e}",
+                e.friction_j, e.dashpot_j, e.max_residual_ratio
+            );
+            assert!(e.dashpot_j > 0.0);
+            assert!(
+                e.friction_j.abs() < 0.03 * e.dashpot_j,
+                "{scheme:?} seed {seed}: {e:?}"
+            );
+        }
+    }
+}
+
+/// A Hertz scenario of glass beads and a steel ball in a glass-lined box,
+/// with `extra` appended.
+fn scenario(extra: &str) -> String {
+    format!(
+        r#"[bed]
+count = 10
+material = "glass"
+[ball]
+material = "steel"
+[box]
+material = "glass"
+[contact]
+normal = "hertz"
+tangential = "none"
+[materials.glass]
+youngs_modulus = 5e7
+poisson_ratio = 0.22
+restitution = 0.8
+[materials.steel]
+youngs_modulus = 2e11
+poisson_ratio = 0.3
+restitution = 0.9
+{extra}"#
+    )
+}
+
+fn load_err(text: &str, sets: &[&str]) -> String {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    match cannonball::scenario::load_str(text, std::path::Path::new("s.toml"), &sets) {
+        Ok(_) => panic!("loaded:\n{text}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn the_material_style_takes_no_linear_key_and_names_what_is_wrong_with_its_line() {
+    // The scenario as written loads, and its pairs are the materials'.
+    let s =
+        cannonball::scenario::load_str(&scenario(""), std::path::Path::new("s.toml"), &[]).unwrap();
+    let m = cannonball::engine::world::Model::from_params(&s.params);
+    let e_star = 1.0 / (2.0 * (1.0 - 0.22f64.powi(2)) / 5e7);
+    assert!(rel(m.bead_bead.kn, 4.0 / 3.0 * e_star) < 1e-12);
+    let e_lb = 1.0 / ((1.0 - 0.22f64.powi(2)) / 5e7 + (1.0 - 0.3f64.powi(2)) / 2e11);
+    assert!(rel(m.ball_bead.kn, 4.0 / 3.0 * e_lb) < 1e-12);
+    assert_eq!(
+        m.ball_bead.gamma,
+        hertz_damping((0.8f64 * 0.9).sqrt(), false)
+    );
+    // A linear-law key in the file: its line.
+    let e = load_err(&scenario("[bead]\nkn = 1e5\n"), &[]);
+    assert!(e.contains("s.toml:20:") && e.contains("bead.kn"), "{e}");
+    assert!(e.contains("[materials]"), "{e}");
+    // ... or on the command line, even at its default value.
+    let e = load_err(&scenario(""), &["ball.wall_gamma=200"]);
+    assert!(e.starts_with("--set ball.wall_gamma"), "{e}");
+    // A material no table defines, with the ones there are.
+    let e = load_err(
+        &scenario("").replace("material = \"steel\"", "material = \"stel\""),
+        &[],
+    );
+    assert!(
+        e.contains("s.toml:5:") && e.contains("ball.material") && e.contains("\"steel\""),
+        "{e}"
+    );
+    // A body the scene has without a material.
+    let e = load_err(
+        &scenario("").replace("[box]\nmaterial = \"glass\"\n", ""),
+        &[],
+    );
+    assert!(
+        e.contains("box.material") && e.contains("walls and floor"),
+        "{e}"
+    );
+    // ... which a scene without walls does not need.
+    let t = scenario("").replace(
+        "[box]\nmaterial = \"glass\"\n",
+        "[box]\nwalls = false\nfloor = false\n",
+    );
+    cannonball::scenario::load_str(&t, std::path::Path::new("s.toml"), &[]).unwrap();
+    // Materials under the linear law.
+    let e = load_err(
+        &scenario("").replace("normal = \"hertz\"", "normal = \"hooke\""),
+        &[],
+    );
+    assert!(
+        e.contains("bed.material") && e.contains("only the Hertz law"),
+        "{e}"
+    );
+    // A tangential law that takes a linear k_t.
+    let e = load_err(
+        &scenario("").replace("tangential = \"none\"", "tangential = \"coulomb\""),
+        &[],
+    );
+    assert!(e.contains("contact.tangential"), "{e}");
+    // Out-of-range material values, each with its key.
+    for (from, to, key) in [
+        (
+            "poisson_ratio = 0.3",
+            "poisson_ratio = 0.5",
+            "materials.steel.poisson_ratio",
+        ),
+        (
+            "restitution = 0.8",
+            "restitution = 0.0",
+            "materials.glass.restitution",
+        ),
+        (
+            "restitution = 0.8",
+            "restitution = 1.01",
+            "materials.glass.restitution",
+        ),
+        (
+            "youngs_modulus = 5e7",
+            "youngs_modulus = -5e7",
+            "materials.glass.youngs_modulus",
+        ),
+    ] {
+        let e = load_err(&scenario("").replace(from, to), &[]);
+        assert!(e.contains(key) && e.contains("s.toml:"), "{e}");
+    }
+    // An unknown key of a material: the typo's line.
+    let e = load_err(
+        &scenario("").replace("poisson_ratio = 0.22", "poisson = 0.22"),
+        &[],
+    );
+    assert!(e.contains("s.toml:13:") && e.contains("poisson"), "{e}");
+}
