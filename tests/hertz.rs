@@ -368,3 +368,103 @@ fn the_material_style_takes_no_linear_key_and_names_what_is_wrong_with_its_line(
     );
     assert!(e.contains("s.toml:13:") && e.contains("poisson"), "{e}");
 }
+
+/// A resting column of ten beads on the floor (as `tests/numerics.rs`'s,
+/// side walls off, no friction), every body glass (e = 0.5), at `fraction`
+/// of the preflight's predicted limit for `steps` steps.
+fn column(scheme: Scheme, fraction: f64, steps: u64) -> (cannonball::engine::StopReason, f64) {
+    let mut p = hertz(
+        Params::default(),
+        MaterialSpec {
+            restitution: 0.5,
+            ..GLASS
+        },
+    );
+    let (d, m) = (0.02, 0.05);
+    p.container.walls = false;
+    p.ball.enabled = false;
+    p.ball.material = None;
+    p.settle.enabled = false;
+    p.integrator.scheme = scheme;
+    p.integrator.dt_limit_fraction = Some(fraction);
+    p.output.sample_every = 1e-4;
+    p.bodies = (0..10)
+        .map(|k| bead_spec([0.2, 0.2, 0.5 * d + k as f64 * d], [0.0; 3], d, m))
+        .collect();
+    cannonball::engine::preflight::resolve_dt(&mut p).unwrap();
+    let dt = p.integrator.dt;
+    p.stop.max_time = steps as f64 * dt;
+    p.stop.min_time = p.stop.max_time;
+    p.stop.ke_threshold = 0.0;
+    p.stop.delta_threshold = 0.0;
+    let (o, _, _) = simulate(&p, None, &mut Collect::default()).unwrap();
+    (o.shot.unwrap().reason, dt)
+}
+
+/// The preflight takes a Hertz pair's stiffness at the largest overlap of
+/// the scene's fastest impact (here a free fall from the column's top,
+/// 2 m/s): a resting column, whose contacts sit at the static overlap
+/// (ω ∝ ξ^{1/4}), is stable past it, up to the limit of its static
+/// overlaps, 1.81 times the predicted one (measured: 1.76-1.80, below).
+/// Below the predicted limit it must never blow up, nor at 1.6 times it;
+/// at 2.0 times it must (a window that pins the linearisation's ξ^{1/4}).
+#[test]
+fn a_hertz_column_is_stable_up_to_its_static_limit_and_unstable_past_it() {
+    use cannonball::engine::StopReason;
+    for s in schemes() {
+        for f in [0.9, 1.6] {
+            let (r, dt) = column(s, f, 50_000);
+            assert_eq!(
+                r,
+                StopReason::TimeLimit,
+                "{s:?} at {f} of the limit (dt = {dt:e})"
+            );
+        }
+        let (r, dt) = column(s, 2.0, 50_000);
+        assert_eq!(
+            r,
+            StopReason::Unstable,
+            "{s:?} at 2.0 of the limit (dt = {dt:e})"
+        );
+    }
+}
+
+/// Where the Hertz column really goes unstable, against the predicted limit
+/// and against the limit its static overlaps give (`cargo test --release
+/// --test hertz measured_hertz_column_limits -- --ignored --nocapture`).
+#[test]
+#[ignore]
+fn measured_hertz_column_limits() {
+    use cannonball::engine::StopReason;
+    // The bottom contact carries the weight of 9.5 beads (the floor's: 10);
+    // its dF/dξ = (3/2) K √ξ_s with ξ_s = (F/K)^{2/3}, against the
+    // preflight's (3/2) K √ξ_max at the 2 m/s of a fall from the top.
+    let m = GLASS;
+    let e_wall = 1.0 / (2.0 * (1.0 - m.poisson_ratio.powi(2)) / m.youngs_modulus);
+    let k_wall = 4.0 / 3.0 * e_wall * 0.01f64.sqrt();
+    let xi_s = (10.0 * 0.05 * 9.81 / k_wall).powf(2.0 / 3.0);
+    let v = (2.0 * 9.81 * 0.19f64).sqrt();
+    let xi_max = (1.25 * 0.05 * v * v / k_wall).powf(0.4);
+    let expected = (xi_max / xi_s).powf(0.25);
+    for s in schemes() {
+        let bad = |f: f64| {
+            matches!(
+                column(s, f, 50_000).0,
+                StopReason::Unstable | StopReason::Escaped
+            )
+        };
+        let (mut lo, mut hi) = (0.9, 8.0);
+        assert!(bad(hi), "{s:?} still stable at {hi}");
+        while hi - lo > 0.01 * lo {
+            let mid = 0.5 * (lo + hi);
+            if bad(mid) {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        println!(
+            "{s:?}: the Hertz column goes unstable between {lo:.3} and {hi:.3} of the predicted limit; its static overlaps give {expected:.3}"
+        );
+    }
+}
