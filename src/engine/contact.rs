@@ -126,6 +126,14 @@ impl Normal for Hertz {
     fn energy(c: &PairCoef, xi: f64) -> f64 {
         0.4 * c.kn * xi * xi * xi.sqrt()
     }
+    /// The default's −½ (F_then + F_now)(ξ_now − ξ_then) + U_now − U_then
+    /// without its branches, K taken out (called at every step in touch).
+    #[inline(always)]
+    fn quadrature_error(c: &PairCoef, xi_then: f64, xi_now: f64) -> f64 {
+        let (t, n) = (xi_then.max(0.0), xi_now.max(0.0));
+        let (st, sn) = (t.sqrt(), n.sqrt());
+        c.kn * (0.4 * (n * n * sn - t * t * st) - 0.5 * (t * st + n * sn) * (xi_now - xi_then))
+    }
 }
 
 /// E* of two materials: 1 / ((1 − ν₁²)/E₁ + (1 − ν₂²)/E₂).
