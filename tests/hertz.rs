@@ -293,9 +293,21 @@ fn the_material_style_takes_no_linear_key_and_names_what_is_wrong_with_its_line(
     let e = load_err(&scenario("[bead]\nkn = 1e5\n"), &[]);
     assert!(e.contains("s.toml:20:") && e.contains("bead.kn"), "{e}");
     assert!(e.contains("[materials]"), "{e}");
-    // ... or on the command line, even at its default value.
-    let e = load_err(&scenario(""), &["ball.wall_gamma=200"]);
+    // ... or on the command line.
+    let e = load_err(&scenario(""), &["ball.wall_gamma=300"]);
     assert!(e.starts_with("--set ball.wall_gamma"), "{e}");
+    // At its built-in value it is let through: a run's resolved
+    // config.toml, which holds every key, loads back.
+    cannonball::scenario::load_str(
+        &scenario(""),
+        std::path::Path::new("s.toml"),
+        &["ball.wall_gamma=200".into()],
+    )
+    .unwrap();
+    let resolved = toml::to_string(&s.params).unwrap();
+    let again = cannonball::scenario::load_str(&resolved, std::path::Path::new("config.toml"), &[])
+        .unwrap();
+    assert_eq!(again.params, s.params);
     // A material no table defines, with the ones there are.
     let e = load_err(
         &scenario("").replace("material = \"steel\"", "material = \"stel\""),

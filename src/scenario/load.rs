@@ -324,14 +324,17 @@ pub fn load_str(text: &str, path: &Path, sets: &[String]) -> Result<Scenario, Sc
     // The two styles of contact parameters are not mixed: under the Hertz
     // law a pair's stiffness, damping and friction come from its
     // materials, and a linear-law key given beside it is an error (its
-    // value would be silently unused).
+    // value would be silently unused). A key at its built-in value is let
+    // through: a run's resolved `config.toml` holds every key, and loads.
+    let leaves = flatten(&serde_json::to_value(&params).unwrap_or_default());
+    let defaults = flatten(&serde_json::to_value(Params::default()).unwrap_or_default());
     if params.contact.normal == super::params::Normal::Hertz
-        && let Some(key) = LINEAR_KEYS.iter().find(|k| given(k))
+        && let Some(key) = LINEAR_KEYS
+            .iter()
+            .find(|k| given(k) && leaves.get(**k) != defaults.get(**k))
     {
         let why = "is a key of the linear law; under contact.normal = \"hertz\" each pair's stiffness, damping and friction come from [materials] (E, ν, e, μ) named by bed.material, ball.material and box.material: remove it";
-        let value = flatten(&serde_json::to_value(&params).unwrap_or_default())
-            .get(*key)
-            .map_or(String::new(), |v| v.to_string());
+        let value = leaves.get(*key).map_or(String::new(), |v| v.to_string());
         let span = find_span(root.get_ref(), key);
         if span.is_some() {
             return Err(invalid(&p, text, span, key, &value, why));
