@@ -152,21 +152,24 @@ impl Bodies {
 
     /// Back to plain initial states (positions, velocities, spins).
     pub fn to_init(&self, material: Material) -> Vec<BodyInit> {
-        (0..self.len())
-            .map(|i| BodyInit {
-                id: self.id[i],
-                pos: self.x[i],
-                vel: self.v[i],
-                omega: if self.rotates() {
-                    self.w[i]
-                } else {
-                    V3::zeros()
-                },
-                radius: self.radius[i],
-                mass: self.mass[i],
-                material,
-            })
-            .collect()
+        self.inits(material).collect()
+    }
+
+    /// [`Bodies::to_init`] made one at a time.
+    pub fn inits(&self, material: Material) -> impl Iterator<Item = BodyInit> + Clone + '_ {
+        (0..self.len()).map(move |i| BodyInit {
+            id: self.id[i],
+            pos: self.x[i],
+            vel: self.v[i],
+            omega: if self.rotates() {
+                self.w[i]
+            } else {
+                V3::zeros()
+            },
+            radius: self.radius[i],
+            mass: self.mass[i],
+            material,
+        })
     }
 
     /// Σ of one per-body energy buffer, in index order.

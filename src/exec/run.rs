@@ -503,27 +503,27 @@ fn run_into(
                 }
             })?;
             store::write_parquet(&w.path("series.parquet"), &mut df)?;
-            let beds: Vec<BodyInit> = prepared
+            drop(df);
+            // Both bed files streamed from the bodies as they are: no copy
+            // of the bodies or of the text (at the run's end these copies
+            // were its peak of memory).
+            let side = p.container.side;
+            let beds = prepared
                 .bodies
                 .iter()
                 .filter(|b| b.material == Material::Bead)
-                .cloned()
-                .collect();
-            store::write_atomic(
-                &w.path("bed.xyz"),
-                xyz::to_xyz(
-                    &beds,
-                    p.container.side,
-                    prepared.outcome.as_ref().map_or(0.0, |o| o.time),
-                )
-                .as_bytes(),
-            )?;
-            let mut fin = world.beads.to_init(Material::Bead);
-            fin.extend(world.large.to_init(Material::Ball));
-            store::write_atomic(
-                &w.path("final.xyz"),
-                xyz::to_xyz(&fin, p.container.side, world.time).as_bytes(),
-            )?;
+                .copied();
+            let settled_at = prepared.outcome.as_ref().map_or(0.0, |o| o.time);
+            store::write_atomic_with(&w.path("bed.xyz"), |out| {
+                xyz::write_xyz(out, beds, side, settled_at)
+            })?;
+            let fin = world
+                .beads
+                .inits(Material::Bead)
+                .chain(world.large.inits(Material::Ball));
+            store::write_atomic_with(&w.path("final.xyz"), |out| {
+                xyz::write_xyz(out, fin, side, world.time)
+            })?;
         }
     }
     let json = serde_json::to_string_pretty(&meta).map_err(|e| StoreError::Other(e.to_string()))?;

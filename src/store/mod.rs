@@ -235,6 +235,27 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), StoreError> {
     std::fs::rename(&tmp, path).map_err(io_err(path))
 }
 
+/// [`write_atomic`] of what `f` streams into a buffered writer of the
+/// temporary file (no copy of the whole text in memory).
+pub fn write_atomic_with(
+    path: &Path,
+    f: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>,
+) -> Result<(), StoreError> {
+    let tmp = path.with_extension(format!(
+        "{}.tmp-{}-{}",
+        path.extension().and_then(|e| e.to_str()).unwrap_or(""),
+        host(),
+        std::process::id()
+    ));
+    let file = std::fs::File::create(&tmp).map_err(io_err(&tmp))?;
+    let mut w = std::io::BufWriter::with_capacity(1 << 16, file);
+    f(&mut w)
+        .and_then(|_| std::io::Write::flush(&mut w))
+        .map_err(io_err(&tmp))?;
+    drop(w);
+    std::fs::rename(&tmp, path).map_err(io_err(path))
+}
+
 /// Run `f` where Polars' own thread pool cannot lend this thread out.
 ///
 /// Polars runs its work on its own rayon pool. Called from a worker of

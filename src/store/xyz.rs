@@ -3,7 +3,6 @@
 //! Floats are written with Rust's shortest round-trip text, so a bed read back
 //! is bit-identical to the one written.
 
-use std::fmt::Write as _;
 use std::path::Path;
 
 use crate::engine::{BodyInit, V3};
@@ -27,25 +26,41 @@ pub enum XyzError {
 
 /// Extended-XYZ text of `bodies` in a box of side `side`.
 pub fn to_xyz(bodies: &[BodyInit], side: f64, time: f64) -> String {
-    let top = bodies
-        .iter()
-        .map(|b| b.pos.z + b.radius)
-        .fold(side, f64::max);
-    let mut s = String::with_capacity(64 + bodies.len() * 160);
-    let _ = writeln!(s, "{}", bodies.len());
-    let _ = writeln!(
-        s,
+    let mut out = Vec::with_capacity(64 + bodies.len() * 160);
+    // Writing into memory cannot fail.
+    let _ = write_xyz(&mut out, bodies.iter().copied(), side, time);
+    String::from_utf8(out).expect("the text is ASCII")
+}
+
+/// [`to_xyz`] streamed to `out` from bodies made on the fly (read twice:
+/// for the count and top, then the lines), so that a run's bed and final
+/// state are written without a copy of the bodies or of the text.
+pub fn write_xyz<I>(
+    out: &mut impl std::io::Write,
+    bodies: I,
+    side: f64,
+    time: f64,
+) -> std::io::Result<()>
+where
+    I: Iterator<Item = BodyInit> + Clone,
+{
+    let (n, top) = bodies.clone().fold((0usize, side), |(n, t), b| {
+        (n + 1, t.max(b.pos.z + b.radius))
+    });
+    writeln!(out, "{n}")?;
+    writeln!(
+        out,
         "Lattice=\"{side} 0 0 0 {side} 0 0 0 {top}\" Origin=\"0 0 0\" \
          Properties=id:I:1:type:I:1:pos:R:3:radius:R:1:velo:R:3:mass:R:1:omega:R:3 \
          Time={time} pbc=\"F F F\""
-    );
+    )?;
     for b in bodies {
         let ty = match b.material {
             Material::Bead => 1,
             Material::Ball => 2,
         };
-        let _ = writeln!(
-            s,
+        writeln!(
+            out,
             "{} {} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?}",
             b.id,
             ty,
@@ -60,9 +75,9 @@ pub fn to_xyz(bodies: &[BodyInit], side: f64, time: f64) -> String {
             b.omega.x,
             b.omega.y,
             b.omega.z
-        );
+        )?;
     }
-    s
+    Ok(())
 }
 
 /// Read bodies from an extended-XYZ file with at least pos and radius
