@@ -179,3 +179,27 @@ pub fn cb(args: &[&str], dir: &std::path::Path) -> std::process::Output {
         .output()
         .expect("runs the binary")
 }
+
+/// The cells of the first table row of `html`, after the first `after`,
+/// whose first cell is exactly `first` (`<tr><td>first</td>…`): the text
+/// of every `<td>` (or `<th>`), the first included. Panics when none is.
+pub fn table_row(html: &str, after: &str, first: &str) -> Vec<String> {
+    let from = html
+        .find(after)
+        .unwrap_or_else(|| panic!("no {after:?} on the page"));
+    let html = &html[from..];
+    let head = format!("<tr><td>{first}</td>");
+    let start = html
+        .find(&head)
+        .unwrap_or_else(|| panic!("no row {first:?} after {after:?}"));
+    let row = &html[start + "<tr>".len()..];
+    let row = &row[..row.find("</tr>").expect("the row ends")];
+    row.split("</td>")
+        .map(str::trim)
+        .filter(|c| !c.is_empty())
+        .map(|c| {
+            let c = c.trim_start_matches("<td>");
+            c.trim_start_matches("<th>").to_string()
+        })
+        .collect()
+}
