@@ -458,76 +458,226 @@ min_time = 0.02
 max_time = 0.03
 "#;
 
-#[test]
-fn extreme_cases_end_as_run_refused_or_flagged() {
-    let d = tmp("extreme");
-    std::fs::write(d.join("s.toml"), SMALL).unwrap();
-    let cases: [(&str, &[&str]); 3] = [
-        ("overdamped", &["--set", "bead.gamma=1000"]),
-        ("fast", &["--set", "ball.speed=500"]),
-        (
-            "stiff",
-            &[
-                "--set",
-                "bead.kn=2e9",
-                "--set",
-                "wall.kn=2e9",
-                "--set",
-                "ball.kn=2e9",
-            ],
-        ),
-    ];
-    for (name, sets) in cases {
-        let out = |extra: &[&str]| {
-            let mut a = vec!["run", "s.toml", "--out", name];
-            a.extend_from_slice(sets);
-            a.extend_from_slice(extra);
-            cb_within(&a, &d, std::time::Duration::from_secs(600))
-        };
-        let first = out(&[]);
-        let code = first.status.code();
-        assert!(
-            matches!(code, Some(0) | Some(1) | Some(2)),
-            "{name}: exit {code:?} (a panic is 101): {first:?}"
-        );
-        if code == Some(2) {
-            // Refused: nothing written, and the reason names the pair.
-            let err = String::from_utf8_lossy(&first.stderr);
+/// `cannonball run s.toml --out <name>` (SMALL) with `sets` and `extra`:
+/// its output, and its meta.json when it wrote one, after checking that
+/// what it stored holds no non-finite value.
+fn extreme_run(
+    d: &Path,
+    name: &str,
+    sets: &[&str],
+    extra: &[&str],
+) -> (std::process::Output, Option<serde_json::Value>) {
+    let mut a = vec!["run", "s.toml", "--out", name];
+    a.extend_from_slice(sets);
+    a.extend_from_slice(extra);
+    let out = cb_within(&a, d, std::time::Duration::from_secs(600));
+    let Ok(text) = std::fs::read_to_string(d.join(name).join("meta.json")) else {
+        return (out, None);
+    };
+    let df = cannonball::store::read_parquet(&d.join(name).join("series.parquet")).unwrap();
+    for c in df.columns() {
+        if let Ok(f) = c.f64() {
             assert!(
-                err.contains("refused") && err.contains("allow-unstable"),
-                "{name}: {err}"
-            );
-            assert!(
-                !d.join(name).exists(),
-                "{name}: a refused run wrote its folder"
-            );
-            let forced = out(&["--allow-unstable"]);
-            assert!(
-                matches!(forced.status.code(), Some(0) | Some(1)),
-                "{name}: {forced:?}"
+                f.iter().flatten().all(f64::is_finite),
+                "{name}: {} stores a non-finite value",
+                c.name()
             );
         }
-        // What ran is stored without a NaN, with a status that says how it ended.
-        let meta: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(d.join(name).join("meta.json")).unwrap())
-                .unwrap();
-        let status = meta["status"].as_str().unwrap().to_string();
-        assert!(
-            ["done", "unstable", "escaped", "time_limit"].contains(&status.as_str()),
-            "{name}: {status}"
-        );
-        let df = cannonball::store::read_parquet(&d.join(name).join("series.parquet")).unwrap();
-        for c in df.columns() {
-            if let Ok(f) = c.f64() {
-                assert!(
-                    f.iter().flatten().all(f64::is_finite),
-                    "{name}: {} stores a non-finite value",
-                    c.name()
-                );
-            }
-        }
-        println!("{name}: exit {code:?}, then {status}: {}", meta["detail"]);
     }
+    (out, Some(serde_json::from_str(&text).unwrap()))
+}
+
+/// The preflight's row of `pair` in a stored meta.json.
+fn pair_row<'a>(meta: &'a serde_json::Value, pair: &str) -> &'a serde_json::Value {
+    meta["preflight"]["rows"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["pair"].as_str().unwrap().starts_with(pair))
+        .unwrap_or_else(|| panic!("no {pair} row in {}", meta["preflight"]))
+}
+
+#[test]
+fn an_overdamped_bed_is_not_refused_makes_no_energy_and_ends_at_its_time_limit() {
+    // γ = 1000 kg/s at the beads: the lightest bead-bead contact has
+    // ζ = γ / (2 √(k_n m_eff)) = 1000 / (2 √(2e6 · 0.0425)) = 1.715 > 1,
+    // overdamped (e = 0), and its dense ω·dt = √2 √(k_n/m_eff) dt = 0.097
+    // is below Beeman's limit at √2 ζ (0.123): stable, so `run` does not
+    // refuse it (exit 1, not 2: its shot is cut by stop.max_time = 0.03 s
+    // with the 20 m/s ball still ploughing, before any stop rule can fire).
+    // A dashpot only takes energy: the phases make none.
+    let d = tmp("overdamped");
+    std::fs::write(d.join("s.toml"), SMALL).unwrap();
+    let (out, meta) = extreme_run(&d, "o", &["--set", "bead.gamma=1000"], &[]);
+    assert_eq!(out.status.code(), Some(1), "{out:?}");
+    let meta = meta.expect("the run is stored");
+    assert_eq!(meta["status"], "time_limit", "{meta}");
+    assert_eq!(meta["detail"], "reached 0.03 s", "{meta}");
+    assert_eq!(meta["shot"]["reason"], "time_limit", "{meta}");
+    assert!(meta["shot"]["cause"].is_null(), "{meta}");
+    // Not refused: the worst finding is the 20 m/s ball's overlaps.
+    assert_eq!(
+        meta["preflight"]["verdict"], "inaccurate",
+        "{}",
+        meta["preflight"]
+    );
+    let bb = pair_row(&meta, "bead-bead (lightest");
+    let (kn, m_eff) = (bb["kn"].as_f64().unwrap(), bb["m_eff"].as_f64().unwrap());
+    let zeta = 1000.0 / (2.0 * (kn * m_eff).sqrt());
+    assert!(
+        zeta > 1.0 && rel(bb["zeta"].as_f64().unwrap(), zeta) < 1e-12,
+        "{bb}"
+    );
+    assert_eq!(bb["restitution"], 0.0, "{bb}");
+    assert_eq!(bb["verdict"], "ok", "{bb}");
+    for phase in ["settle", "shot"] {
+        let e = &meta[phase]["energy"];
+        assert!(
+            e["max_gain_ratio"].as_f64().unwrap() < 1e-12,
+            "{phase} made energy: {e}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn a_500_m_s_ball_is_refused_at_every_dt_and_run_anyway_trips_the_overlap_guard_at_its_first_check()
+{
+    // A binary impact at v overlaps by v/ω0 · f(ζ) (SPEC §6), whatever the
+    // step: at 500 m/s every pair of the ball and the beads would pass
+    // through each other (ball-bead: 12 of the bead's radius), so the
+    // preflight refuses it at every dt, here over three decades of it.
+    let d = tmp("fast");
+    std::fs::write(d.join("s.toml"), SMALL).unwrap();
+    let fast = ["--set", "ball.speed=500"];
+    for dt in ["1e-5", "1e-6", "1e-7"] {
+        let set = format!("integrator.dt={dt}");
+        let c = cb(
+            &["check", "s.toml", "--set", "ball.speed=500", "--set", &set],
+            &d,
+        );
+        assert_eq!(c.status.code(), Some(2), "dt = {dt}: {c:?}");
+        let text = String::from_utf8_lossy(&c.stdout);
+        for pair in ["ball-bead (lightest", "ball-bead (heaviest", "ball-wall"] {
+            assert!(
+                text.lines().any(|l| l.contains("unstable: ")
+                    && l.contains(pair)
+                    && l.contains("would pass through each other")),
+                "dt = {dt}: no pass-through of {pair} in\n{text}"
+            );
+        }
+    }
+    let (out, meta) = extreme_run(&d, "f", &fast, &[]);
+    assert_eq!(out.status.code(), Some(2), "{out:?}");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("refused before running")
+            && err.contains("would pass through each other")
+            && err.contains("--allow-unstable runs it anyway"),
+        "{err}"
+    );
+    assert!(
+        meta.is_none() && !d.join("f").exists(),
+        "a refused run wrote its folder"
+    );
+    // Run anyway: the bed settles as any other (the ball is not in it),
+    // then the ball, 0.5 m into the bed by the first sample (1 ms), trips
+    // the overlap guard there; stored unstable, exit 1.
+    let (out, meta) = extreme_run(&d, "f", &fast, &["--allow-unstable"]);
+    assert_eq!(out.status.code(), Some(1), "{out:?}");
+    let meta = meta.expect("the run is stored");
+    assert_eq!(meta["status"], "unstable", "{meta}");
+    assert_eq!(
+        meta["preflight"]["verdict"], "unstable",
+        "{}",
+        meta["preflight"]
+    );
+    assert_ne!(meta["settle"]["reason"], "unstable", "{meta}");
+    let shot = &meta["shot"];
+    assert_eq!(shot["cause"], "overlap", "{shot}");
+    assert_eq!(shot["time"].as_f64(), Some(1e-3), "{shot}");
+    let detail = meta["detail"].as_str().unwrap();
+    assert!(
+        detail.starts_with("overlap reached ")
+            && detail.ends_with(" of a diameter (stop.max_overlap_ratio = 0.5)"),
+        "{detail}"
+    );
+    let ratio: f64 = detail["overlap reached ".len()..]
+        .split(' ')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(ratio > 0.5, "{detail}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn stiff_springs_past_the_limit_are_refused_and_run_anyway_make_energy_in_the_settle() {
+    // k_n = 2e9 N/m everywhere: the lightest bead-bead contact has
+    // ω0 = √(2e9 / 0.0425) = 2.17e5 1/s, dense ω·dt = √2 ω0 dt = 3.07 at
+    // dt = 1e-5 s, past even the undamped limit of Beeman's positions (2,
+    // Verlet's): refused, naming the dt that would pass. Run anyway, the
+    // resting bed's contacts are amplified every step: the settle makes
+    // energy and the gain guard stops it there; no shot is fired.
+    let d = tmp("stiff");
+    std::fs::write(d.join("s.toml"), SMALL).unwrap();
+    let stiff = [
+        "--set",
+        "bead.kn=2e9",
+        "--set",
+        "wall.kn=2e9",
+        "--set",
+        "ball.kn=2e9",
+    ];
+    let (out, meta) = extreme_run(&d, "k", &stiff, &[]);
+    assert_eq!(out.status.code(), Some(2), "{out:?}");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("refused before running")
+            && err.contains("bead-bead (lightest, d 0.0150 m): ω·dt = 3.068")
+            && err.contains("past the beeman limit")
+            && err.contains("would be stable")
+            && err.contains("--allow-unstable runs it anyway"),
+        "{err}"
+    );
+    assert!(
+        meta.is_none() && !d.join("k").exists(),
+        "a refused run wrote its folder"
+    );
+    let (out, meta) = extreme_run(&d, "k", &stiff, &["--allow-unstable"]);
+    assert_eq!(out.status.code(), Some(1), "{out:?}");
+    let meta = meta.expect("the run is stored");
+    assert_eq!(meta["status"], "unstable", "{meta}");
+    assert_eq!(
+        meta["preflight"]["verdict"], "unstable",
+        "{}",
+        meta["preflight"]
+    );
+    let settle = &meta["settle"];
+    assert_eq!(settle["reason"], "unstable", "{settle}");
+    assert_eq!(settle["cause"], "energy_gain", "{settle}");
+    let gain = settle["energy"]["max_gain_ratio"].as_f64().unwrap();
+    assert!(gain > 0.05, "{settle}");
+    assert!(
+        meta["shot"].is_null(),
+        "a shot after an unstable settle: {meta}"
+    );
+    assert!(
+        meta["detail"]
+            .as_str()
+            .unwrap()
+            .contains("(stop.max_energy_gain = 0.05): energy made by the integration"),
+        "{meta}"
+    );
+    let bb = pair_row(&meta, "bead-bead (lightest");
+    let w0 = (2e9 / bb["m_eff"].as_f64().unwrap()).sqrt();
+    let odt = std::f64::consts::SQRT_2 * w0 * 1e-5;
+    assert!(
+        odt > 2.0 && rel(bb["omega_dt"].as_f64().unwrap(), odt) < 1e-12,
+        "{bb}"
+    );
+    let _ = std::fs::remove_dir_all(&d);
 }
 
 /// 27 beads bouncing in a box (the test of tests/physics.rs), γ as given,
