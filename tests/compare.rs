@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 
 mod common;
-use common::{bin, file_url, require_chromium, screenshot};
+use common::{bin, file_url, require_chromium, screenshot, table_row};
 
 use cannonball::report::compare::{self, KE_AT};
 use cannonball::store::read_parquet;
@@ -74,9 +74,9 @@ fn referenced(html: &str) -> Vec<String> {
         .collect()
 }
 
-/// The mean over a point's runs of `obs` at the shot sample nearest `t`,
-/// read straight from the runs' series.parquet (not through the report).
-fn mean_at(dir: &Path, gamma: &str, obs: &str, t: f64) -> f64 {
+/// A point's runs' `obs` at the shot sample nearest `t`, read straight
+/// from the runs' series.parquet (not through the report).
+fn values_at(dir: &Path, gamma: &str, obs: &str, t: f64) -> Vec<f64> {
     let plan = std::fs::read_to_string(dir.join("plan.csv")).unwrap();
     let mut head = plan.lines().next().unwrap().split(',');
     let col = head
@@ -103,7 +103,7 @@ fn mean_at(dir: &Path, gamma: &str, obs: &str, t: f64) -> f64 {
         vals.push(ys.get(best).unwrap());
     }
     assert_eq!(vals.len(), 2, "two repetitions of gamma {gamma}");
-    vals.iter().sum::<f64>() / vals.len() as f64
+    vals
 }
 
 #[test]
@@ -181,16 +181,26 @@ fn compare_sets_both_profiles_side_by_side() {
     // The per-point figures name both sides.
     let p0 = std::fs::read_to_string(out.join("fig/ke_p0.svg")).unwrap();
     assert!(p0.contains(la) && p0.contains(lb));
-    // The table's KE at 0.01 s, both sides, from the stored series.
-    for (dir, gamma) in [(&a, "100"), (&a, "200"), (&b, "100"), (&b, "200")] {
-        let m = mean_at(dir, gamma, "kinetic_energy", KE_AT);
-        assert!(m > 0.0);
-        let text = format!("{m:.1} ± ");
-        assert!(
-            html.contains(&text),
-            "{} γ = {gamma}: {text}",
-            dir.display()
-        );
+    // The side-by-side table: per swept value one row, its cells
+    // [value, n A, n B, KE A, KE B, …]; both sides' KE at 0.01 s in their
+    // own cells, mean ± sample std of the stored series' values, n the two
+    // repetitions.
+    for gamma in ["100", "200"] {
+        let row = table_row(&html, "id=\"results\"", gamma);
+        assert_eq!(row.len(), 1 + 2 * 7, "{row:?}");
+        assert_eq!((row[1].as_str(), row[2].as_str()), ("2", "2"), "{row:?}");
+        for (dir, cell) in [(&a, &row[3]), (&b, &row[4])] {
+            let v = values_at(dir, gamma, "kinetic_energy", KE_AT);
+            let m = (v[0] + v[1]) / 2.0;
+            let sd = ((v[0] - m).powi(2) + (v[1] - m).powi(2)).sqrt();
+            assert!(m > 0.0 && sd > 0.0, "{v:?}");
+            assert_eq!(
+                cell,
+                &format!("{m:.1} ± {sd:.1}"),
+                "{} γ = {gamma}: {row:?}",
+                dir.display()
+            );
+        }
     }
     // The base parameters that differ: the profile and its defaults.
     for k in ["<code>profile</code>", "<code>integrator.dt</code>"] {
