@@ -431,3 +431,116 @@ fn stored_runs(dir: &Path) -> Vec<String> {
         })
         .unwrap_or_default()
 }
+
+/// Two beads of `bed.d_lo` meeting head on (`[probe]`: one contact and
+/// nothing else in the preflight), Verlet, swept over k_n.
+const PROBE_KN: &str = r#"
+name = "dry-verdicts"
+[probe]
+collision = true
+speed = 1.0
+[integrator]
+scheme = "verlet"
+dt = 1e-5
+[stop]
+max_time = 0.01
+[sweep]
+"bead.kn" = [2e6, 2e8, 2e9]
+"#;
+
+/// `x` rounded down to two significant digits.
+fn two_digits_down(x: f64) -> f64 {
+    let s = 10f64.powf(x.log10().floor() - 1.0);
+    (x / s).floor() * s
+}
+
+#[test]
+fn the_dry_run_shows_each_runs_verdict_and_largest_stable_dt() {
+    let d = tmp("dryverdict");
+    let f = d.join("v.toml");
+    std::fs::write(&f, PROBE_KN).unwrap();
+    let root = d.join("reports");
+    let dry = |extra: &[&str]| {
+        let o = bin()
+            .arg("sweep")
+            .arg(&f)
+            .arg("--dry-run")
+            .arg("--root")
+            .arg(&root)
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8(o.stdout).unwrap()
+    };
+    let plan = plan_of(PROBE_KN);
+    assert_eq!(plan.runs.len(), 3);
+    for (extra, refusing) in [(&[][..], true), (&["--allow-unstable"][..], false)] {
+        let out = dry(extra);
+        let head = out.lines().next().unwrap();
+        assert!(head.ends_with("check    dt_max s"), "{head}");
+        for r in &plan.runs {
+            // Verlet's limit ω·dt = 2(√(1 + ζ²) − ζ), taken at the dense
+            // packing's √2 ω0 and √2 ζ; ω0 = √(k/m_eff), m_eff = m/2 for
+            // two equal beads, ζ = γ/(2√(k m_eff)). The column: 0.8 of
+            // the largest stable dt, rounded down to two digits.
+            let p = &r.params;
+            let (k, m_eff) = (p.bead.kn, 0.5 * p.bed.mass_of(p.bed.d_lo));
+            let (w0, zeta) = (
+                (k / m_eff).sqrt(),
+                p.bead.gamma / (2.0 * (k * m_eff).sqrt()),
+            );
+            let z = std::f64::consts::SQRT_2 * zeta;
+            let limit = 2.0 * ((1.0 + z * z).sqrt() - z) / (std::f64::consts::SQRT_2 * w0);
+            let dt_max = two_digits_down(0.8 * limit);
+            // The verdict: k = 2e6 takes 46 steps a contact and overlaps
+            // by 0.02 of the radius (ok); 2e8, 4.6 steps (inaccurate);
+            // 2e9 is past the limit (dt = 1e-5 s > dt_max / 0.8).
+            let want = if k == 2e6 {
+                "ok"
+            } else if k == 2e8 {
+                "inaccurate"
+            } else if refusing {
+                "unstable (refused)"
+            } else {
+                "unstable"
+            };
+            assert_eq!(want.starts_with("unstable"), 1e-5 > limit, "k = {k}");
+            let line = out
+                .lines()
+                .find(|l| l.starts_with(r.run_id.as_str()))
+                .unwrap_or_else(|| panic!("{} not in\n{out}", r.run_id));
+            let words: Vec<&str> = line.split_whitespace().collect();
+            let n = words.len();
+            assert_eq!(words[n - 1], format!("{dt_max:.2e}"), "k = {k}: {line}");
+            let verdict = if words[n - 2] == "(refused)" {
+                format!("{} (refused)", words[n - 3])
+            } else {
+                words[n - 2].to_string()
+            };
+            assert_eq!(verdict, want, "k = {k}: {line}");
+        }
+        let stiff = &plan
+            .runs
+            .iter()
+            .find(|r| r.params.bead.kn == 2e9)
+            .unwrap()
+            .run_id;
+        let said = out
+            .lines()
+            .find(|l| l.starts_with("refused by the preflight: "));
+        if refusing {
+            let l = said.unwrap_or_else(|| panic!("no refusal in\n{out}"));
+            assert!(
+                l.starts_with(&format!(
+                    "refused by the preflight: {stiff} (bead-bead (probe"
+                )) && l.contains("past the verlet limit"),
+                "{l}"
+            );
+        } else {
+            assert!(said.is_none(), "{out}");
+        }
+    }
+    assert!(!root.exists(), "a dry run writes nothing");
+    let _ = std::fs::remove_dir_all(&d);
+}
