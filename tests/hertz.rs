@@ -480,3 +480,32 @@ fn measured_hertz_column_limits() {
         );
     }
 }
+
+#[test]
+fn check_of_glass_steel_prints_each_pairs_rayleigh_time_and_passes() {
+    let d = tmp_dir("hertz", "check");
+    let scen = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/glass-steel.toml");
+    let out = cb(&["check", scen.to_str().unwrap()], &d);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // The beads' Rayleigh time, π R √(ρ/G) / (0.1631 ν + 0.8766), by hand
+    // for the lightest (d = 4.5 mm, 2500 kg/m³, E = 50 MPa, ν = 0.22).
+    let g: f64 = 5e7 / (2.0 * 1.22);
+    let t = std::f64::consts::PI * 0.00225 * (2500.0 / g).sqrt() / (0.1631 * 0.22 + 0.8766);
+    let line = text
+        .lines()
+        .find(|l| l.contains("bead-bead (lightest") && l.contains("Rayleigh time"))
+        .unwrap_or_else(|| panic!("{text}"));
+    assert!(
+        line.contains(&format!("{t:.3e}")),
+        "{line} (expected {t:.3e})"
+    );
+    assert!(text.contains("verdict: ok"), "{text}");
+    // The steel ball's own Rayleigh time is a note, not a verdict.
+    assert!(text.contains("ok: ball-wall: dt is"), "{text}");
+}
