@@ -509,3 +509,52 @@ fn check_of_glass_steel_prints_each_pairs_rayleigh_time_and_passes() {
     // The steel ball's own Rayleigh time is a note, not a verdict.
     assert!(text.contains("ok: ball-wall: dt is"), "{text}");
 }
+
+fn series(p: &Params, threads: usize) -> Vec<cannonball::engine::Sample> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| {
+        let mut c = Collect::default();
+        simulate(p, None, &mut c).unwrap();
+        c.samples
+    })
+}
+
+/// A glass bed above the serial threshold (1500 beads: the parallel region,
+/// its chunks and the spatial renumbering all run) under the Hertz law,
+/// settled and shot: every sample bit-identical on 1, 2 and 3 threads.
+#[test]
+fn hertz_runs_are_bit_identical_at_one_two_and_three_threads() {
+    for (clamp, scheme) in [(false, Scheme::Beeman), (true, Scheme::Verlet)] {
+        let mut p = hertz(
+            Params::default(),
+            MaterialSpec {
+                restitution: 0.5,
+                ..GLASS
+            },
+        );
+        p.seed = 4;
+        p.bed.count = 1500;
+        p.container.side = 0.2;
+        p.bed.d_lo = 0.008;
+        p.bed.d_hi = 0.012;
+        p.bed.mass_rule = MassRule::Density;
+        p.bed.density = 2500.0;
+        p.ball.diameter = 0.05;
+        p.ball.mass = 0.5;
+        p.ball.speed = 5.0;
+        p.contact.clamp = clamp;
+        p.integrator.scheme = scheme;
+        p.settle.min_time = 0.1;
+        p.settle.max_time = 0.1;
+        p.stop.min_time = 0.03;
+        p.stop.max_time = 0.03;
+        let a = series(&p, 1);
+        assert!(a.iter().any(|s| s.obs.contacts > 1000), "too few contacts");
+        assert!(a.iter().any(|s| s.obs.ball.is_some_and(|b| b.speed > 0.0)));
+        assert_eq!(a, series(&p, 2), "clamp {clamp}, {scheme:?}");
+        assert_eq!(a, series(&p, 3), "clamp {clamp}, {scheme:?}");
+    }
+}
