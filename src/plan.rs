@@ -236,8 +236,28 @@ pub fn bed_key(p: &Params) -> Option<String> {
         serde_json::to_value(p.output.sample_every).ok()?,
     );
     k.insert("ball.enabled".into(), J::Bool(p.ball.enabled));
-    if p.bodies.iter().any(|b| b.material == Material::Ball) {
+    let settled_ball = p.bodies.iter().any(|b| b.material == Material::Ball);
+    if settled_ball {
         k.insert("ball".into(), m.get("ball").cloned().unwrap_or(J::Null));
+    }
+    // The materials the settle's contacts read (the beads', the box's, and
+    // a ball's that settles with them): a sweep of the ball's material
+    // alone shares its beds. Only named when there are materials, so the
+    // keys of other beds stay as they were.
+    if !p.materials.is_empty() {
+        let mut names = vec![&p.bed.material, &p.container.material];
+        if settled_ball {
+            names.push(&p.ball.material);
+        }
+        let used: BTreeMap<&str, J> = names
+            .into_iter()
+            .flatten()
+            .filter_map(|n| {
+                let v = serde_json::to_value(p.materials.get(n)?).ok()?;
+                Some((n.as_str(), v))
+            })
+            .collect();
+        k.insert("materials".into(), serde_json::to_value(used).ok()?);
     }
     Some(store::short_hash(&J::Object(k)))
 }
@@ -526,7 +546,13 @@ pub fn axes(sc: &Scenario) -> Result<Vec<Axis>, ScenarioError> {
     let Some(sweep) = &sc.sweep else {
         return Ok(Vec::new());
     };
-    let leaves = flatten(&serde_json::to_value(Params::with_every_key()).unwrap_or_default());
+    // Every key of the tree, and the scenario's own (its materials and the
+    // names that pick them: `materials.glass.restitution` is an axis only
+    // where the scenario has a glass).
+    let mut leaves = flatten(&serde_json::to_value(Params::with_every_key()).unwrap_or_default());
+    leaves.extend(flatten(
+        &serde_json::to_value(&sc.params).unwrap_or_default(),
+    ));
     let mut out = Vec::new();
     let mut t = sweep.clone();
     let zip = t.remove("zip");

@@ -558,3 +558,48 @@ fn hertz_runs_are_bit_identical_at_one_two_and_three_threads() {
         assert_eq!(a, series(&p, 3), "clamp {clamp}, {scheme:?}");
     }
 }
+
+/// A sweep over a material's values: the axis is the scenario's own key,
+/// each point's pair takes its value, and a bed is settled again only when
+/// the beads' or the box's material changes (the ball's alone shares beds).
+#[test]
+fn a_sweep_over_materials_settles_a_bed_per_bead_material_and_shares_it_across_the_balls() {
+    let plan = |axis: &str| {
+        let text = scenario(&format!("[sweep]\n\"{axis}\" = [0.5, 0.9]\n"));
+        let sc =
+            cannonball::scenario::load_str(&text, std::path::Path::new("s.toml"), &[]).unwrap();
+        cannonball::plan::expand(&sc).unwrap()
+    };
+    let beads = plan("materials.glass.restitution");
+    assert_eq!(beads.runs.len(), 2);
+    let e: Vec<f64> = beads
+        .runs
+        .iter()
+        .map(|r| r.params.materials["glass"].restitution)
+        .collect();
+    assert_eq!(e, [0.5, 0.9]);
+    let m: Vec<_> = beads
+        .runs
+        .iter()
+        .map(|r| {
+            cannonball::engine::world::Model::from_params(&r.params)
+                .bead_bead
+                .gamma
+        })
+        .collect();
+    assert_eq!(m[0], hertz_damping(0.5, false));
+    assert_eq!(m[1], hertz_damping(0.9, false));
+    assert_ne!(beads.runs[0].bed_key, beads.runs[1].bed_key);
+    assert_eq!(beads.beds(), 2);
+    let ball = plan("materials.steel.restitution");
+    assert_eq!(ball.runs[0].bed_key, ball.runs[1].bed_key);
+    assert_eq!(ball.beds(), 1);
+    // An axis over a material the scenario does not have is unknown.
+    let text = scenario("[sweep]\n\"materials.brass.restitution\" = [0.5]\n");
+    let sc = cannonball::scenario::load_str(&text, std::path::Path::new("s.toml"), &[]).unwrap();
+    let e = cannonball::plan::expand(&sc).unwrap_err().to_string();
+    assert!(
+        e.contains("unknown sweep axis") && e.contains("s.toml:"),
+        "{e}"
+    );
+}
