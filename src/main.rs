@@ -281,6 +281,7 @@ fn main() -> ExitCode {
                 retry_failed,
                 fail_fast,
                 tty: std::io::IsTerminal::is_terminal(&std::io::stderr()),
+                refused: Default::default(),
             },
             root,
         ),
@@ -625,7 +626,7 @@ fn sweep(
     sl: SlurmArgs,
     allow: Allow,
     skip_unstable: bool,
-    opts: exec::SweepOpts,
+    mut opts: exec::SweepOpts,
     root: PathBuf,
 ) -> ExitCode {
     let slurm_only = sl.partition.is_some()
@@ -649,7 +650,7 @@ fn sweep(
         eprintln!("error: --max-parallel and --cpus-per-task must be at least 1");
         return ExitCode::from(2);
     }
-    let mut plan = match scenario::load(&path, &sets).and_then(|sc| plan::expand(&sc)) {
+    let plan = match scenario::load(&path, &sets).and_then(|sc| plan::expand(&sc)) {
         Ok(p) => p,
         Err(e) => {
             eprintln!("error: {e}");
@@ -715,13 +716,17 @@ fn sweep(
                 }
             }
         }
-        plan.runs.retain(|r| !ids.contains(&r.run_id));
+        // They stay in the plan (plan.csv, status, the report count
+        // them); the job lists them as stored and never runs them.
+        let distinct: std::collections::HashSet<&str> =
+            plan.runs.iter().map(|r| r.run_id.as_str()).collect();
         println!(
             "{} run(s) {} as refused (--skip-unstable); {} to run",
             ids.len(),
             if dry_run { "left out" } else { "stored" },
-            plan.runs.len()
+            distinct.len() - ids.len()
         );
+        opts.refused = ids;
     }
     if sl.executor == ExecutorKind::Slurm {
         return sweep_slurm(&plan, dry_run, sl, &opts, &root);

@@ -544,3 +544,158 @@ fn the_dry_run_shows_each_runs_verdict_and_largest_stable_dt() {
     assert!(!root.exists(), "a dry run writes nothing");
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn skip_unstable_stores_the_refused_runs_as_refused_and_runs_the_others() {
+    let d = tmp("skip");
+    let f = d.join("k.toml");
+    // k_n = 2e9 at dt = 1e-5 s is past Beeman's limit (dense ω0·dt 3.07).
+    let text = tiny(
+        "skip",
+        "repetitions = 1\n[sweep]\n\"bead.kn\" = [2e6, 2e9]\n\"ball.angle\" = [80.0, 90.0]\n",
+    );
+    std::fs::write(&f, &text).unwrap();
+    let root = d.join("reports");
+    let sweep = |extra: &[&str]| {
+        bin()
+            .arg("sweep")
+            .arg(&f)
+            .arg("--root")
+            .arg(&root)
+            .args(["-j", "1"])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let plan = plan_of(&text);
+    let (stiff, soft): (Vec<_>, Vec<_>) = plan.runs.iter().partition(|r| r.params.bead.kn == 2e9);
+    assert_eq!((stiff.len(), soft.len()), (2, 2));
+    // Without the flag: the whole sweep refused, nothing written.
+    let o = sweep(&[]);
+    assert_eq!(o.status.code(), Some(2), "{}", out(&o));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("2 of 4 runs refused before running")
+            && err.contains("--skip-unstable stores them as refused and runs the others"),
+        "{err}"
+    );
+    assert!(!root.exists(), "a refused sweep wrote {}", root.display());
+    // With it: the two refused runs stored as such, the others run; the
+    // sweep is not all done (exit 1).
+    let o = sweep(&["--skip-unstable"]);
+    assert_eq!(o.status.code(), Some(1), "{}", out(&o));
+    let text_out = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(
+        text_out.contains("2 run(s) stored as refused (--skip-unstable); 2 to run"),
+        "{text_out}"
+    );
+    assert!(
+        text_out.contains("sweep skip: 4 runs (2 ran, 2 already stored): ")
+            && text_out.contains("refused 2"),
+        "{text_out}"
+    );
+    let dir = root.join("skip");
+    let meta = |id: &str| -> serde_json::Value {
+        serde_json::from_str(
+            &std::fs::read_to_string(dir.join("runs").join(id).join("meta.json")).unwrap(),
+        )
+        .unwrap()
+    };
+    for r in &stiff {
+        let run = dir.join("runs").join(&r.run_id);
+        let m = meta(&r.run_id);
+        assert_eq!(m["status"], "refused", "{m}");
+        assert_eq!(
+            (m["steps"].as_u64(), m["shot"].is_null()),
+            (Some(0), true),
+            "{m}"
+        );
+        let detail = m["detail"].as_str().unwrap();
+        assert!(
+            detail.contains("bead-bead (lightest, d 0.0150 m): ω·dt = 3.068")
+                && detail.contains("past the beeman limit")
+                && detail.ends_with("--allow-unstable runs it anyway"),
+            "{detail}"
+        );
+        assert_eq!(m["preflight"]["verdict"], "unstable", "{m}");
+        assert!(m["preflight"]["stable_dt"].as_f64().unwrap() < 1e-5, "{m}");
+        // Its config is the run's own, and nothing ran.
+        let p = store::schema::read_config(&run).unwrap();
+        assert_eq!(store::run_id(&p), r.run_id);
+        assert!(!run.join("series.parquet").exists());
+    }
+    for r in &soft {
+        let m = meta(&r.run_id);
+        assert_ne!(m["status"], "refused", "{m}");
+        assert!(
+            dir.join("runs")
+                .join(&r.run_id)
+                .join("series.parquet")
+                .exists()
+        );
+    }
+    // The refused runs are the sweep's: in plan.csv, `status` and the
+    // report's run table.
+    let csv = std::fs::read_to_string(dir.join("plan.csv")).unwrap();
+    let page = std::fs::read_to_string(dir.join("index.html")).unwrap();
+    for r in &plan.runs {
+        assert!(
+            csv.contains(&r.run_id),
+            "{} not in plan.csv:\n{csv}",
+            r.run_id
+        );
+        assert!(page.contains(&r.run_id), "{} not on the page", r.run_id);
+    }
+    let st = exec::status(&dir).unwrap();
+    assert_eq!(
+        (st.total, st.counts.get("refused")),
+        (4, Some(&2)),
+        "{st:?}"
+    );
+    for r in &stiff {
+        assert!(
+            st.not_done
+                .iter()
+                .any(|(id, s, _)| id == &r.run_id && s == "refused"),
+            "{st:?}"
+        );
+    }
+    // Again: nothing runs, the refused runs are left as they were.
+    let before: Vec<String> = stiff
+        .iter()
+        .map(|r| {
+            std::fs::read_to_string(dir.join("runs").join(&r.run_id).join("meta.json")).unwrap()
+        })
+        .collect();
+    let o = sweep(&["--skip-unstable"]);
+    let again = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(
+        again.contains("sweep skip: 4 runs (0 ran, 4 already stored)"),
+        "{again}"
+    );
+    for (r, b) in stiff.iter().zip(&before) {
+        let now =
+            std::fs::read_to_string(dir.join("runs").join(&r.run_id).join("meta.json")).unwrap();
+        assert_eq!(&now, b, "{} rewritten", r.run_id);
+    }
+    // --force does not run them either (the preflight still refuses).
+    let o = sweep(&["--skip-unstable", "--force"]);
+    let forced = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(
+        forced.contains("sweep skip: 4 runs (2 ran, 2 already stored)"),
+        "{forced}"
+    );
+    // Allowed, they run: a refused run is not a result to keep.
+    let o = sweep(&["--allow-unstable"]);
+    let allowed = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(
+        allowed.contains("sweep skip: 4 runs (2 ran, 2 already stored)"),
+        "{allowed}"
+    );
+    for r in &stiff {
+        let m = meta(&r.run_id);
+        assert_ne!(m["status"], "refused", "{m}");
+        assert!(m["steps"].as_u64().unwrap() > 0, "{m}");
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}

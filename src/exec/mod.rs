@@ -107,6 +107,9 @@ pub struct SweepOpts {
     pub fail_fast: bool,
     /// Draw indicatif bars (else plain log lines).
     pub tty: bool,
+    /// Runs stored as `refused` by `--skip-unstable`: see
+    /// [`PrepareOpts::refused`].
+    pub refused: std::collections::HashSet<String>,
 }
 
 impl SweepOpts {
@@ -118,6 +121,7 @@ impl SweepOpts {
             move_aside: true,
             executor: "local".into(),
             threads: self.local().pool_size(),
+            refused: self.refused.clone(),
         }
     }
     pub fn local(&self) -> Local {

@@ -41,6 +41,12 @@ pub struct PrepareOpts {
     /// many threads (recorded in `sweep.json`).
     pub executor: String,
     pub threads: usize,
+    /// Runs the caller's preflight refused this time (`--skip-unstable`),
+    /// stored as `refused` before the job is prepared: listed as stored,
+    /// never run, whatever `force` says (a run stored earlier under
+    /// `--allow-unstable` keeps its status). They stay in `plan.csv`, so
+    /// `status` and the report count them.
+    pub refused: HashSet<String>,
 }
 
 impl Default for PrepareOpts {
@@ -52,6 +58,7 @@ impl Default for PrepareOpts {
             move_aside: true,
             executor: "local".into(),
             threads: 0,
+            refused: HashSet::new(),
         }
     }
 }
@@ -317,10 +324,20 @@ pub fn prepare(plan: &Plan, root: &Path, opts: &PrepareOpts) -> Result<Job, Exec
         }
         job.total += 1;
         let d = runs_dir.join(&r.run_id);
+        if opts.refused.contains(&r.run_id) {
+            // (None under a dry run, which stores nothing: left out.)
+            if let Some(m) = read_meta(&d) {
+                job.stored.push(StoredRun {
+                    run_id: r.run_id.clone(),
+                    status: m.status,
+                });
+            }
+            continue;
+        }
         if d.exists() {
             match read_meta(&d) {
                 // A run refused earlier runs once the preflight lets it
-                // (the caller took the refused ones out of the plan).
+                // (the caller names the ones it refuses now: above).
                 Some(m)
                     if !(opts.force
                         || opts.retry_failed && m.status == Status::Failed
