@@ -699,3 +699,233 @@ fn skip_unstable_stores_the_refused_runs_as_refused_and_runs_the_others() {
     }
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn status_without_slurm_says_what_is_stored_running_stale_and_pending() {
+    let d = tmp("status");
+    let f = d.join("s.toml");
+    let root = d.join("reports");
+    let scene = |angles: &str| {
+        tiny(
+            "st",
+            &format!(
+                "repetitions = 1\n[sweep]\n\"ball.angle\" = [{angles}]\n[output]\ncheckpoint_every = 1e6\n"
+            ),
+        )
+    };
+    let sweep = |env: Option<&str>| {
+        let mut c = bin();
+        c.arg("sweep")
+            .arg(&f)
+            .arg("--root")
+            .arg(&root)
+            .args(["-j", "1"]);
+        if let Some(at) = env {
+            c.env("CANNONBALL_TEST_DIE_AT", at);
+        }
+        c.output().unwrap()
+    };
+    // Two runs stored.
+    std::fs::write(&f, scene("80.0, 90.0")).unwrap();
+    let o = sweep(None);
+    assert!(matches!(o.status.code(), Some(0 | 1)), "{}", out(&o));
+    // Four more; the first of them killed after shot step 1500 with a
+    // checkpoint at step 1000 (t = 0.010 s), the other three never started.
+    let text = scene("80.0, 90.0, 70.0, 60.0, 50.0, 40.0");
+    std::fs::write(&f, &text).unwrap();
+    let o = sweep(Some("shot:1000:1500"));
+    assert_eq!(
+        std::os::unix::process::ExitStatusExt::signal(&o.status),
+        Some(9),
+        "{}",
+        out(&o)
+    );
+    let plan = plan_of(&text);
+    let dir = root.join("st");
+    let runs = dir.join("runs");
+    let parts = store::partials(&runs);
+    assert_eq!(parts.len(), 1, "{parts:?}");
+    let killed = parts[0].name.clone();
+    assert!(parts[0].is_stale() && parts[0].path.join("checkpoint.bin").exists());
+    let stored: Vec<&str> = plan.runs[..2].iter().map(|r| r.run_id.as_str()).collect();
+    let rest: Vec<&str> = plan
+        .runs
+        .iter()
+        .map(|r| r.run_id.as_str())
+        .filter(|id| !stored.contains(id) && *id != killed)
+        .collect();
+    assert_eq!(rest.len(), 3);
+    // Of the three: one written by another host (maybe alive), one by a
+    // live process of this host (this test), one left by a dead process of
+    // this host without a checkpoint.
+    let host = store::host();
+    let me = std::process::id();
+    let other = runs.join(format!(".{}.partial-elsewhere_node-1-2", rest[0]));
+    let live = runs.join(format!(".{}.partial-{host}-{me}-3", rest[1]));
+    let dead = runs.join(format!(".{}.partial-{host}-99999999-4", rest[2]));
+    for p in [&other, &live, &dead] {
+        std::fs::create_dir_all(p).unwrap();
+    }
+    let o = bin()
+        .arg("status")
+        .arg(&dir)
+        .arg("--json")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", out(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["total"], 6, "{v}");
+    // The stored ones by their own status; the killed and the dead one's
+    // runs pending (every writer gone), the other two running.
+    let metas: Vec<store::Meta> = stored
+        .iter()
+        .map(|id| store::schema::read_meta(&runs.join(id)).unwrap())
+        .collect();
+    let mut want = std::collections::BTreeMap::new();
+    for m in &metas {
+        *want.entry(m.status.name().to_string()).or_insert(0u64) += 1;
+    }
+    want.insert("pending".into(), 2);
+    want.insert("running".into(), 2);
+    let counts: std::collections::BTreeMap<String, u64> =
+        serde_json::from_value(v["counts"].clone()).unwrap();
+    assert_eq!(counts, want, "{v}");
+    let done: Vec<&str> = stored
+        .iter()
+        .zip(&metas)
+        .filter(|(_, m)| m.status == store::Status::Done)
+        .map(|(id, _)| *id)
+        .collect();
+    assert_eq!(v["done"], serde_json::json!(done), "{v}");
+    for (id, m) in stored.iter().zip(&metas) {
+        if m.status != store::Status::Done {
+            assert!(
+                v["not_done"]
+                    .as_array()
+                    .unwrap()
+                    .contains(&serde_json::json!([id, m.status.name(), m.detail])),
+                "{id}: {v}"
+            );
+        }
+    }
+    assert_eq!(
+        v["pending"],
+        serde_json::json!(
+            plan.runs
+                .iter()
+                .map(|r| r.run_id.as_str())
+                .filter(|id| *id == killed || *id == rest[2])
+                .collect::<Vec<_>>()
+        ),
+        "{v}"
+    );
+    let writing = |id: &str| -> serde_json::Value {
+        v["running"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|w| w["run_id"] == id)
+            .unwrap_or_else(|| panic!("{id} not running in {v}"))
+            .clone()
+    };
+    let k = writing(&killed);
+    assert_eq!(
+        (k["stale"].as_bool(), k["host"].as_str()),
+        (Some(true), Some(host)),
+        "{k}"
+    );
+    assert_eq!(k["checkpoint"], "shot t = 0.010 s", "{k}");
+    let o2 = writing(rest[0]);
+    assert_eq!(
+        (
+            o2["stale"].as_bool(),
+            o2["host"].as_str(),
+            o2["pid"].as_u64()
+        ),
+        (Some(false), Some("elsewhere_node"), Some(1)),
+        "{o2}"
+    );
+    let l = writing(rest[1]);
+    assert_eq!(
+        (l["stale"].as_bool(), l["pid"].as_u64()),
+        (Some(false), Some(me as u64)),
+        "{l}"
+    );
+    let g = writing(rest[2]);
+    assert_eq!(
+        (g["stale"].as_bool(), g["checkpoint"].is_null()),
+        (Some(true), true),
+        "{g}"
+    );
+    // One settled bed, shared by all six and in the cache; the newest job
+    // is the killed local one: four runs, its bed from the cache, nothing
+    // submitted to Slurm and no queue asked.
+    assert_eq!(
+        (v["beds"].as_u64(), v["beds_cached"].as_u64()),
+        (Some(1), Some(1)),
+        "{v}"
+    );
+    let job = &v["job"];
+    assert_eq!(job["executor"], "local", "{job}");
+    assert_eq!(
+        (job["beds"].as_u64(), job["runs"].as_u64()),
+        (Some(0), Some(4)),
+        "{job}"
+    );
+    assert_eq!(job["submitted"], serde_json::json!([]), "{job}");
+    assert_eq!(job["queue"], serde_json::json!([]), "{job}");
+    assert!(job["queue_error"].is_null(), "{job}");
+    // The same as text.
+    let o = bin().arg("status").arg(&dir).output().unwrap();
+    assert!(o.status.success(), "{}", out(&o));
+    let t = String::from_utf8_lossy(&o.stdout).to_string();
+    let kp = &parts[0];
+    for line in [
+        format!(
+            "  stale      {killed} (partial folder of host {host}, pid {}, which is gone, checkpoint at shot t = 0.010 s: the next attempt continues from it)",
+            kp.pid
+        ),
+        format!("  running    {} (host elsewhere_node, pid 1)", rest[0]),
+        format!("  running    {} (host {host}, pid {me})", rest[1]),
+        format!(
+            "  stale      {} (partial folder of host {host}, pid 99999999, which is gone; the next sweep or task here removes it)",
+            rest[2]
+        ),
+        format!(
+            "  pending    {}",
+            v["pending"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_str().unwrap())
+                .collect::<Vec<_>>()
+                .join(" ")
+        ),
+        format!(
+            "newest job {} (local): 0 beds, 4 runs",
+            job["id"].as_str().unwrap()
+        ),
+    ] {
+        assert!(t.lines().any(|l| l == line), "no line {line:?} in\n{t}");
+    }
+    let counts_text: Vec<String> = want.iter().map(|(k, n)| format!("{k} {n}")).collect();
+    assert_eq!(
+        t.lines().next().unwrap(),
+        format!(
+            "sweep st ({}): 6 runs: {}; beds 1 of 1 in the cache",
+            dir.display(),
+            counts_text.join(", ")
+        ),
+        "{t}"
+    );
+    assert!(!t.contains("slurm"), "{t}");
+    // Not a sweep folder: exit 2, saying so.
+    let o = bin().arg("status").arg(&d).output().unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", out(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("a sweep folder?"),
+        "{}",
+        out(&o)
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
