@@ -28,8 +28,12 @@ pub struct BenchResult {
     pub beads: usize,
     pub settle_steps: u64,
     pub impact_steps: u64,
-    /// The 1-thread and n-thread runs ended in bit-identical states.
+    /// The 1-thread and n-thread runs ended in bit-identical states: every
+    /// buffer of the world's state (`exec::state_differences`).
     pub identical: bool,
+    /// What differed, as `settle beads.w`, `impact large.v` (empty when
+    /// identical).
+    pub differences: Vec<String>,
     /// Neighbour-list rebuilds and listed pairs at the end, per phase.
     pub settle_list_builds: u64,
     pub impact_list_builds: u64,
@@ -89,8 +93,12 @@ fn timed(pool: &rayon::ThreadPool, mut w: World, steps: u64) -> (f64, f64, World
     })
 }
 
-fn same(a: &World, b: &World) -> bool {
-    a.beads.x == b.beads.x && a.beads.v == b.beads.v && a.large.x == b.large.x
+/// The parts of two worlds' states that are not bit-identical (every
+/// buffer a snapshot keeps: positions, velocities, spins, the integrator's
+/// history, shear springs, the ball's as the beads', …), named as
+/// `exec::state_differences` names them. Call it between two steps.
+pub fn differences(a: &World, b: &World) -> Vec<String> {
+    crate::exec::state_differences(&a.snapshot(), &b.snapshot())
 }
 
 /// Run the benchmark.
@@ -119,7 +127,10 @@ pub fn run(
     let (p1, pn) = (pool(1), pool(threads));
     let (settle_1t, settle_1t_cpu, w1) = timed(&p1, World::new(model, &bodies), settle_steps);
     let (settle_nt, _, wn) = timed(&pn, World::new(model, &bodies), settle_steps);
-    let mut identical = same(&w1, &wn);
+    let mut differ: Vec<String> = differences(&w1, &wn)
+        .into_iter()
+        .map(|d| format!("settle {d}"))
+        .collect();
     let settle_list_builds = wn.list_stats().1;
     // A settled bed for the impact (not timed).
     let prepared = pn.install(|| settle_phase(&p, bodies, &mut Collect::default()));
@@ -131,7 +142,11 @@ pub fn run(
     };
     let (impact_1t, impact_1t_cpu, w1) = timed(&p1, shot(), impact_steps);
     let (impact_nt, _, wn) = timed(&pn, shot(), impact_steps);
-    identical &= same(&w1, &wn);
+    differ.extend(
+        differences(&w1, &wn)
+            .into_iter()
+            .map(|d| format!("impact {d}")),
+    );
     let (impact_pairs, impact_list_builds) = wn.list_stats();
     // The stages, timed in a run of their own.
     let mut w = shot();
@@ -156,7 +171,8 @@ pub fn run(
         beads,
         settle_steps,
         impact_steps,
-        identical,
+        identical: differ.is_empty(),
+        differences: differ,
         settle_list_builds,
         impact_list_builds,
         impact_pairs,

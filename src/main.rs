@@ -382,8 +382,14 @@ fn main() -> ExitCode {
                     r.peak_rss_bytes as f64 / 1048576.0
                 );
                 println!(
-                    "  1 vs {} threads bit-identical: {}",
-                    r.threads, r.identical
+                    "  1 vs {} threads bit-identical: {}{}",
+                    r.threads,
+                    r.identical,
+                    if r.identical {
+                        String::new()
+                    } else {
+                        format!(" ({} differ)", r.differences.join(", "))
+                    }
                 );
                 println!(
                     "  per CPU second   : settle {:.3e}, impact {:.3e} (1 thread)",

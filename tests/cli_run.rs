@@ -201,6 +201,7 @@ fn bench_json_has_the_agreed_keys() {
     assert_eq!(v["threads"].as_u64(), Some(2));
     assert!(v["peak_rss_bytes"].as_u64().unwrap() > 0);
     assert_eq!(v["identical"], true);
+    assert_eq!(v["differences"], serde_json::json!([]));
 }
 
 #[test]

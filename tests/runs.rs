@@ -3,10 +3,14 @@
 
 mod common;
 
+use cannonball::bench;
 use cannonball::engine::generate::{BedError, generate_bed};
-use cannonball::engine::run::Collect;
-use cannonball::engine::{Phase, StopReason, V3, simulate};
+use cannonball::engine::run::{Collect, ball_body};
+use cannonball::engine::snapshot::{BodiesState, WorldState};
+use cannonball::engine::{Phase, StopReason, V3, World, simulate};
+use cannonball::exec::state_differences;
 use cannonball::scenario::Params;
+use cannonball::scenario::params::{Scheme, Tangential};
 
 fn small(seed: u64) -> Params {
     let mut p = Params::default();
@@ -801,4 +805,167 @@ fn an_empty_scene_is_an_error_and_a_ball_alone_is_a_scene() {
     assert_eq!((w.beads.len(), w.large.len()), (0, 1));
     let last = c.samples.last().unwrap().obs.ball.unwrap();
     assert!((last.speed - 9.81 * 0.01).abs() < 1e-9, "{last:?}");
+}
+
+/// Change a value by the least it can change: a float's last bit, an
+/// integer by one, a bool; an array or list at its first element (an
+/// empty list gets one).
+trait Nudge {
+    fn nudge(&mut self);
+}
+impl Nudge for f64 {
+    fn nudge(&mut self) {
+        *self = f64::from_bits(self.to_bits() ^ 1);
+    }
+}
+macro_rules! nudge_int {
+    ($($t:ty),*) => {$(
+        impl Nudge for $t {
+            fn nudge(&mut self) {
+                *self = self.wrapping_add(1);
+            }
+        }
+    )*};
+}
+nudge_int!(u32, u64, usize);
+impl Nudge for bool {
+    fn nudge(&mut self) {
+        *self = !*self;
+    }
+}
+impl<T: Nudge, const N: usize> Nudge for [T; N] {
+    fn nudge(&mut self) {
+        self[0].nudge();
+    }
+}
+impl<T: Nudge + Default> Nudge for Vec<T> {
+    fn nudge(&mut self) {
+        match self.first_mut() {
+            Some(x) => x.nudge(),
+            None => self.push(T::default()),
+        }
+    }
+}
+
+/// An edit of a body list's state, of a world's, and a named one.
+type BodyEdit = fn(&mut BodiesState);
+type StateEdit = fn(&mut WorldState);
+type Named = (String, Box<dyn Fn(&mut WorldState)>);
+
+fn beads_of(s: &mut WorldState) -> &mut BodiesState {
+    &mut s.beads
+}
+fn large_of(s: &mut WorldState) -> &mut BodiesState {
+    &mut s.large
+}
+
+/// A ball 3000 steps into a frictional bed with walls, under Gear (the
+/// most history per body): every list of its state holds values.
+fn world_in_the_impact() -> World {
+    let mut p = small(5);
+    p.bed.count = 200;
+    p.contact.tangential = Tangential::Coulomb;
+    p.integrator.scheme = Scheme::Gear;
+    p.ball.gap = 0.002;
+    p.ball.speed = 3.0;
+    let bodies = generate_bed(&p, p.seed).unwrap();
+    let mut w = common::world(&p, &bodies);
+    let top = w.bed_top().map(|t| t.0);
+    w.add_large(ball_body(&p, top, u32::MAX));
+    for _ in 0..3000 {
+        w.step();
+    }
+    w
+}
+
+#[test]
+fn the_identical_check_names_every_part_of_the_state_that_differs() {
+    let w = world_in_the_impact();
+    let base = w.snapshot();
+    assert!(state_differences(&base, &w.clone().snapshot()).is_empty());
+    // The ball is in the bed: its springs with beads and its candidates
+    // hold values, as the beads' with each other and the walls.
+    let held = |v: &[[f64; 3]]| v.iter().any(|s| s.iter().any(|&x| x != 0.0));
+    assert!(held(&base.shear) && held(&base.large_shear) && held(&base.large.w));
+    assert!(!base.cand.is_empty() && held(&base.beads.hist));
+    let body_fields: [(&str, BodyEdit); 19] = [
+        ("id", |b| b.id.nudge()),
+        ("radius", |b| b.radius.nudge()),
+        ("mass", |b| b.mass.nudge()),
+        ("x", |b| b.x.nudge()),
+        ("xn", |b| b.xn.nudge()),
+        ("v", |b| b.v.nudge()),
+        ("vp", |b| b.vp.nudge()),
+        ("a", |b| b.a.nudge()),
+        ("hist", |b| b.hist.nudge()),
+        ("w", |b| b.w.nudge()),
+        ("wp", |b| b.wp.nudge()),
+        ("alpha", |b| b.alpha.nudge()),
+        ("spin_hist", |b| b.spin_hist.nudge()),
+        ("work", |b| b.work.nudge()),
+        ("dashpot", |b| b.dashpot.nudge()),
+        ("wall_work", |b| b.wall_work.nudge()),
+        ("wall_f", |b| b.wall_f.nudge()),
+        ("wall_t", |b| b.wall_t.nudge()),
+        ("last_step", |b| b.last_step.nudge()),
+    ];
+    let world_fields: [(&str, StateEdit); 17] = [
+        ("time", |s| s.time.nudge()),
+        ("steps", |s| s.steps.nudge()),
+        ("list_builds", |s| s.list_builds.nudge()),
+        ("candidate_builds", |s| s.candidate_builds.nudge()),
+        ("list_dirty", |s| s.list_dirty.nudge()),
+        ("pending_maxd2", |s| s.pending_maxd2.nudge()),
+        ("x_ref", |s| s.x_ref.nudge()),
+        ("nl_builds", |s| s.nl_builds.nudge()),
+        ("shear", |s| s.shear.nudge()),
+        ("wall_shear", |s| s.wall_shear.nudge()),
+        ("large_wall_shear", |s| s.large_wall_shear.nudge()),
+        ("large_shear", |s| s.large_shear.nudge()),
+        ("cand", |s| s.cand.nudge()),
+        ("cand_start", |s| s.cand_start.nudge()),
+        ("cand_ref", |s| s.cand_ref.nudge()),
+        ("fpair", |s| s.fpair.nudge()),
+        ("cand_f", |s| s.cand_f.nudge()),
+    ];
+    let mut edits: Vec<Named> = Vec::new();
+    for (who, of) in [
+        ("beads", beads_of as fn(&mut WorldState) -> &mut BodiesState),
+        ("large", large_of),
+    ] {
+        for (name, f) in body_fields {
+            edits.push((format!("{who}.{name}"), Box::new(move |s| f(of(s)))));
+        }
+    }
+    for (name, f) in world_fields {
+        edits.push((name.to_string(), Box::new(f)));
+    }
+    for (name, edit) in &edits {
+        let mut s = base.clone();
+        edit(&mut s);
+        assert_eq!(
+            state_differences(&base, &s),
+            [name.as_str()],
+            "{name} changed"
+        );
+        assert_eq!(
+            state_differences(&s, &base),
+            [name.as_str()],
+            "{name} changed"
+        );
+    }
+    // Two at once are both named, in the state's order.
+    let mut s = base.clone();
+    s.large.v.nudge();
+    s.beads.w.nudge();
+    assert_eq!(state_differences(&base, &s), ["beads.w", "large.v"]);
+    // `bench` compares its 1- and n-thread worlds by this: the ball's
+    // velocity and the beads' spin, which it used to pass over.
+    assert!(bench::differences(&w, &w.clone()).is_empty());
+    let mut v = w.clone();
+    v.large.v[0].x = f64::from_bits(v.large.v[0].x.to_bits() ^ 1);
+    assert_eq!(bench::differences(&w, &v), ["large.v"]);
+    let mut s = w.clone();
+    s.beads.w[7].z = f64::from_bits(s.beads.w[7].z.to_bits() ^ 1);
+    assert_eq!(bench::differences(&w, &s), ["beads.w"]);
 }

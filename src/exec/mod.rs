@@ -18,6 +18,7 @@
 
 mod bed_cache;
 pub mod checkpoint;
+mod identical;
 mod local;
 mod prepare;
 mod progress;
@@ -29,6 +30,7 @@ mod summarise;
 mod task;
 
 pub use bed_cache::{cached_bed, read_bed, write_bed};
+pub use identical::state_differences;
 pub use local::Local;
 pub use prepare::{BedPlan, BedUnit, Job, PrepareOpts, ShotUnit, StoredRun, Unit, prepare};
 pub use rerun::{Rerun, frame_differences, rerun};
