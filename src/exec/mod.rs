@@ -18,6 +18,7 @@
 
 mod bed_cache;
 pub mod checkpoint;
+mod identical;
 mod local;
 mod prepare;
 mod progress;
@@ -29,6 +30,7 @@ mod summarise;
 mod task;
 
 pub use bed_cache::{cached_bed, read_bed, write_bed};
+pub use identical::state_differences;
 pub use local::Local;
 pub use prepare::{BedPlan, BedUnit, Job, PrepareOpts, ShotUnit, StoredRun, Unit, prepare};
 pub use rerun::{Rerun, frame_differences, rerun};
@@ -107,6 +109,9 @@ pub struct SweepOpts {
     pub fail_fast: bool,
     /// Draw indicatif bars (else plain log lines).
     pub tty: bool,
+    /// Runs stored as `refused` by `--skip-unstable`: see
+    /// [`PrepareOpts::refused`].
+    pub refused: std::collections::HashSet<String>,
 }
 
 impl SweepOpts {
@@ -118,6 +123,7 @@ impl SweepOpts {
             move_aside: true,
             executor: "local".into(),
             threads: self.local().pool_size(),
+            refused: self.refused.clone(),
         }
     }
     pub fn local(&self) -> Local {
