@@ -465,16 +465,8 @@ fn measured_hertz_column_limits() {
                 StopReason::Unstable | StopReason::Escaped
             )
         };
-        let (mut lo, mut hi) = (0.9, 8.0);
-        assert!(bad(hi), "{s:?} still stable at {hi}");
-        while hi - lo > 0.01 * lo {
-            let mid = 0.5 * (lo + hi);
-            if bad(mid) {
-                hi = mid;
-            } else {
-                lo = mid;
-            }
-        }
+        assert!(bad(8.0), "{s:?} still stable at 8.0");
+        let (lo, hi) = bisect_bad(0.9, 8.0, |lo| 0.01 * lo, bad);
         println!(
             "{s:?}: the Hertz column goes unstable between {lo:.3} and {hi:.3} of the predicted limit; its static overlaps give {expected:.3}"
         );
@@ -509,19 +501,6 @@ fn check_of_glass_steel_prints_each_pairs_rayleigh_time_and_passes() {
     // The steel ball's own Rayleigh time is a note, not a verdict.
     assert!(text.contains("ok: ball-wall: dt is"), "{text}");
 }
-
-fn series(p: &Params, threads: usize) -> Vec<cannonball::engine::Sample> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .unwrap();
-    pool.install(|| {
-        let mut c = Collect::default();
-        simulate(p, None, &mut c).unwrap();
-        c.samples
-    })
-}
-
 /// A glass bed above the serial threshold (1500 beads: the parallel region,
 /// its chunks and the spatial renumbering all run) under the Hertz law,
 /// settled and shot: every sample bit-identical on 1, 2 and 3 threads.

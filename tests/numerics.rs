@@ -388,16 +388,8 @@ fn measured_column_limits() {
                 StopReason::Unstable | StopReason::Escaped
             )
         };
-        let (mut lo, mut hi) = (0.5, 3.0);
-        assert!(bad(hi), "{s:?} still stable at {hi}");
-        while hi - lo > 0.002 {
-            let mid = 0.5 * (lo + hi);
-            if bad(mid) {
-                hi = mid;
-            } else {
-                lo = mid;
-            }
-        }
+        assert!(bad(3.0), "{s:?} still stable at 3.0");
+        let (lo, hi) = bisect_bad(0.5, 3.0, |_| 0.002, bad);
         println!(
             "{s:?}: the column goes unstable between {lo:.3} and {hi:.3} of the predicted limit"
         );

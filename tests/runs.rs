@@ -11,6 +11,7 @@ use cannonball::engine::{Phase, StopReason, V3, World, simulate};
 use cannonball::exec::state_differences;
 use cannonball::scenario::Params;
 use cannonball::scenario::params::{Scheme, Tangential};
+use common::series;
 
 fn small(seed: u64) -> Params {
     let mut p = Params::default();
@@ -91,18 +92,6 @@ fn seeded_beds_are_reproducible_and_seeds_differ() {
     let p = Params::default();
     assert_eq!(generate_bed(&p, 5).unwrap(), generate_bed(&p, 5).unwrap());
     assert_ne!(generate_bed(&p, 5).unwrap(), generate_bed(&p, 6).unwrap());
-}
-
-fn series(p: &Params, threads: usize) -> Vec<cannonball::engine::Sample> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .unwrap();
-    pool.install(|| {
-        let mut c = Collect::default();
-        simulate(p, None, &mut c).unwrap();
-        c.samples
-    })
 }
 
 /// The smallest bed that steps in parallel: `SERIAL_BELOW` in

@@ -10,7 +10,7 @@ use cannonball::engine::world::{Model, World};
 use cannonball::engine::{BodyInit, V3};
 use cannonball::scenario::Params;
 use cannonball::scenario::params::{Limit, Profile};
-use common::{ball, bead};
+use common::{ball, bead, series};
 
 /// A bare scene (no gravity, no box, no ball, no settle) under `profile`,
 /// with that profile's defaults (dt = 5e-5 s for the study's code).
@@ -365,18 +365,6 @@ fn study_escape_is_three_box_sides_in_x_or_y() {
     assert!(at(s, 0.2, 3.1 * w_side, 0.1).is_some());
     assert!(at(Profile::Default, 2.0 * w_side, 0.2, 0.1).is_some());
     assert!(at(Profile::Default, 0.2, 0.2, 5.0).is_some());
-}
-
-fn series(p: &Params, threads: usize) -> Vec<cannonball::engine::Sample> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .unwrap();
-    pool.install(|| {
-        let mut c = cannonball::engine::run::Collect::default();
-        cannonball::engine::simulate(p, None, &mut c).unwrap();
-        c.samples
-    })
 }
 
 #[test]

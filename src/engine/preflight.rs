@@ -318,15 +318,20 @@ fn linearise(c: &mut Contact, pc: &PairCoef, r_eff: f64, rayleigh: f64) {
 fn hertz_probe(p: &Params, mut c: Contact) -> Contact {
     if p.contact.normal == Normal::Hertz {
         let pc = Model::from_params(p).bead_bead;
-        let m = 2.0 * c.m_eff;
-        let mat = p.bed.material.as_ref().and_then(|n| p.materials.get(n));
         let r = c.r_small;
-        let ray = mat.map_or(f64::INFINITY, |mat| {
-            rayleigh_time(mat, r, m / (4.0 / 3.0 * PI * r * r * r))
-        });
+        let ray = body_rayleigh(p, &p.bed.material, 2.0 * c.m_eff, r);
         linearise(&mut c, &pc, 0.5 * r, ray);
     }
     c
+}
+
+/// The Rayleigh time of a body of mass m and radius r of the material
+/// `name` of `p` (infinite without one: no note).
+fn body_rayleigh(p: &Params, name: &Option<String>, m: f64, r: f64) -> f64 {
+    let mat = name.as_ref().and_then(|n| p.materials.get(n));
+    mat.map_or(f64::INFINITY, |mat| {
+        rayleigh_time(mat, r, m / (4.0 / 3.0 * PI * r * r * r))
+    })
 }
 
 /// Rayleigh time of a sphere of radius r and density ρ of a material:
@@ -497,12 +502,7 @@ fn contacts(p: &Params, bodies: Option<&[BodyInit]>) -> Vec<Contact> {
     // Under the Hertz law, each pair's coefficients as the engine takes
     // them (`Model`), and the Rayleigh time of a body of a material.
     let model = (p.contact.normal == Normal::Hertz).then(|| Model::from_params(p));
-    let rayleigh = |name: &Option<String>, m: f64, r: f64| {
-        let mat = name.as_ref().and_then(|n| p.materials.get(n));
-        mat.map_or(f64::INFINITY, |mat| {
-            rayleigh_time(mat, r, m / (4.0 / 3.0 * PI * r * r * r))
-        })
-    };
+    let rayleigh = |name: &Option<String>, m: f64, r: f64| body_rayleigh(p, name, m, r);
     let hz = |pc: fn(&Model) -> PairCoef, r_eff: f64, rayleigh: f64| {
         model.as_ref().map(|m| (pc(m), r_eff, rayleigh))
     };

@@ -682,6 +682,12 @@ impl World {
             NormalKind::Hooke => Hooke::energy(pc, xi),
             NormalKind::Hertz => Hertz::energy(&Hertz::of_contact(pc, r_eff, 1.0), xi),
         };
+        // Two spheres of radii ri, rj whose centres are r apart: their
+        // overlap, the smaller diameter and the reduced radius, if touching.
+        let spheres = |ri: f64, rj: f64, r: f64| {
+            let rs = ri + rj;
+            (r < rs).then(|| (rs - r, 2.0 * ri.min(rj), ri * rj / rs))
+        };
         let mut note = |xi: f64, d: f64, pc: &PairCoef, r_eff: f64| {
             contacts += 1;
             max_ratio = max_ratio.max(xi / d);
@@ -693,16 +699,9 @@ impl World {
             for k in self.nl.start[i] as usize..self.nl.start.get(i + 1).map_or(0, |&e| e as usize)
             {
                 let j = self.nl.nbr[k] as usize;
-                let rs = b.radius[i] + b.radius[j];
                 let r = (b.x[i] - b.x[j]).norm();
-                if r < rs {
-                    let r_eff = b.radius[i] * b.radius[j] / rs;
-                    note(
-                        rs - r,
-                        2.0 * b.radius[i].min(b.radius[j]),
-                        &c.bead_bead,
-                        r_eff,
-                    );
+                if let Some((xi, d, r_eff)) = spheres(b.radius[i], b.radius[j], r) {
+                    note(xi, d, &c.bead_bead, r_eff);
                 }
             }
             for &(_, axis, pos, sign) in c.walls.planes() {
@@ -716,16 +715,9 @@ impl World {
         for k in 0..lg.len() {
             for &i in &self.cand[self.cand_start[k]..self.cand_start[k + 1]] {
                 let i = i as usize;
-                let rs = b.radius[i] + lg.radius[k];
                 let r = (b.x[i] - lg.x[k]).norm();
-                if r < rs {
-                    let r_eff = b.radius[i] * lg.radius[k] / rs;
-                    note(
-                        rs - r,
-                        2.0 * b.radius[i].min(lg.radius[k]),
-                        &c.ball_bead,
-                        r_eff,
-                    );
+                if let Some((xi, d, r_eff)) = spheres(b.radius[i], lg.radius[k], r) {
+                    note(xi, d, &c.ball_bead, r_eff);
                 }
             }
             for &(_, axis, pos, sign) in c.walls.planes() {

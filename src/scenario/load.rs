@@ -321,39 +321,6 @@ pub fn load_str(text: &str, path: &Path, sets: &[String]) -> Result<Scenario, Sc
             || env_given.iter().any(under)
     };
     let from_profile = apply_profile_defaults(&mut params, given);
-    // The two styles of contact parameters are not mixed: under the Hertz
-    // law a pair's stiffness, damping and friction come from its
-    // materials, and a linear-law key given beside it is an error (its
-    // value would be silently unused). A key at its built-in value is let
-    // through: a run's resolved `config.toml` holds every key, and loads.
-    let leaves = flatten(&serde_json::to_value(&params).unwrap_or_default());
-    let defaults = flatten(&serde_json::to_value(Params::default()).unwrap_or_default());
-    if params.contact.normal == super::params::Normal::Hertz
-        && let Some(key) = LINEAR_KEYS
-            .iter()
-            .find(|k| given(k) && leaves.get(**k) != defaults.get(**k))
-    {
-        let why = "is a key of the linear law; under contact.normal = \"hertz\" each pair's stiffness, damping and friction come from [materials] (E, ν, e, μ) named by bed.material, ball.material and box.material: remove it";
-        let value = leaves.get(*key).map_or(String::new(), |v| v.to_string());
-        let span = find_span(root.get_ref(), key);
-        if span.is_some() {
-            return Err(invalid(&p, text, span, key, &value, why));
-        }
-        let place = if set_keys.iter().any(|s| s == key) {
-            format!("--set {key}")
-        } else {
-            format!(
-                "environment variable CANNONBALL_{}",
-                key.to_uppercase().replace('.', "__")
-            )
-        };
-        return Err(ScenarioError::Invalid {
-            place,
-            key: key.to_string(),
-            value,
-            why: why.into(),
-        });
-    }
     // Relative bed files are relative to the scenario's folder.
     if let Some(f) = &params.bed.file {
         let fp = Path::new(f);
@@ -394,6 +361,37 @@ pub fn load_str(text: &str, path: &Path, sets: &[String]) -> Result<Scenario, Sc
             "file".to_string()
         };
         provenance.insert(k.clone(), from);
+    }
+    // The two styles of contact parameters are not mixed: under the Hertz
+    // law a pair's stiffness, damping and friction come from its
+    // materials, and a linear-law key given beside it is an error (its
+    // value would be silently unused). A key at its built-in value is let
+    // through: a run's resolved `config.toml` holds every key, and loads.
+    if params.contact.normal == super::params::Normal::Hertz
+        && let Some(key) = LINEAR_KEYS
+            .iter()
+            .find(|k| given(k) && resolved.get(**k) != defaults.get(**k))
+    {
+        let why = "is a key of the linear law; under contact.normal = \"hertz\" each pair's stiffness, damping and friction come from [materials] (E, ν, e, μ) named by bed.material, ball.material and box.material: remove it";
+        let value = resolved.get(*key).map_or(String::new(), |v| v.to_string());
+        let span = find_span(root.get_ref(), key);
+        if span.is_some() {
+            return Err(invalid(&p, text, span, key, &value, why));
+        }
+        let place = if set_keys.iter().any(|s| s == key) {
+            format!("--set {key}")
+        } else {
+            format!(
+                "environment variable CANNONBALL_{}",
+                key.to_uppercase().replace('.', "__")
+            )
+        };
+        return Err(ScenarioError::Invalid {
+            place,
+            key: key.to_string(),
+            value,
+            why: why.into(),
+        });
     }
     // Physical sense, with the place of the offending value.
     if let Some(Invalid { key, value, why }) = validate(&params).into_iter().next() {

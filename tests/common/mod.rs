@@ -203,3 +203,37 @@ pub fn table_row(html: &str, after: &str, first: &str) -> Vec<String> {
         })
         .collect()
 }
+
+/// The samples of a whole run of `p` (bed generated) on a pool of
+/// `threads` threads: the bit-identity tests compare these.
+pub fn series(p: &Params, threads: usize) -> Vec<cannonball::engine::Sample> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| {
+        let mut c = cannonball::engine::run::Collect::default();
+        cannonball::engine::simulate(p, None, &mut c).unwrap();
+        c.samples
+    })
+}
+
+/// The edge in (lo, hi) where `bad` turns true, bisected until the bracket
+/// is no wider than `width(lo)` (`bad(hi)` must hold): the measured
+/// stability limits' search. Returns (last good, first bad).
+pub fn bisect_bad(
+    mut lo: f64,
+    mut hi: f64,
+    width: impl Fn(f64) -> f64,
+    bad: impl Fn(f64) -> bool,
+) -> (f64, f64) {
+    while hi - lo > width(lo) {
+        let mid = 0.5 * (lo + hi);
+        if bad(mid) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    (lo, hi)
+}
