@@ -221,16 +221,22 @@ pub fn samples_from_frame(df: &DataFrame) -> PolarsResult<Vec<Sample>> {
     Ok(out)
 }
 
-/// Write bytes to `path` through a temporary name (naming this host and
-/// process, so writers on other nodes of a shared filesystem never collide)
-/// and a rename.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), StoreError> {
-    let tmp = path.with_extension(format!(
+/// Where [`write_atomic`] writes before the rename: beside `path`, named
+/// by this host and process.
+fn tmp_path(path: &Path) -> std::path::PathBuf {
+    path.with_extension(format!(
         "{}.tmp-{}-{}",
         path.extension().and_then(|e| e.to_str()).unwrap_or(""),
         host(),
         std::process::id()
-    ));
+    ))
+}
+
+/// Write bytes to `path` through a temporary name (naming this host and
+/// process, so writers on other nodes of a shared filesystem never collide)
+/// and a rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), StoreError> {
+    let tmp = tmp_path(path);
     std::fs::write(&tmp, bytes).map_err(io_err(&tmp))?;
     std::fs::rename(&tmp, path).map_err(io_err(path))
 }
@@ -241,12 +247,7 @@ pub fn write_atomic_with(
     path: &Path,
     f: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>,
 ) -> Result<(), StoreError> {
-    let tmp = path.with_extension(format!(
-        "{}.tmp-{}-{}",
-        path.extension().and_then(|e| e.to_str()).unwrap_or(""),
-        host(),
-        std::process::id()
-    ));
+    let tmp = tmp_path(path);
     let file = std::fs::File::create(&tmp).map_err(io_err(&tmp))?;
     let mut w = std::io::BufWriter::with_capacity(1 << 16, file);
     f(&mut w)
