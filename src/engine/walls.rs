@@ -159,10 +159,13 @@ pub fn wall_contacts<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bo
     dt: f64,
 ) -> (V3, V3, f64) {
     // A plane is a sphere of infinite radius and mass: R* = r, m* = m.
-    let c = &if N::PER_CONTACT {
-        N::of_contact(c, r, m)
+    // (No copy of the pair's coefficients where they are the contact's.)
+    let own;
+    let c = if N::PER_CONTACT {
+        own = N::of_contact(c, r, m);
+        &own
     } else {
-        *c
+        c
     };
     let mut f = V3::zeros();
     let mut t = V3::zeros();
