@@ -843,3 +843,59 @@ fn a_name_that_is_not_one_plain_folder_is_a_config_error() {
         assert!(out.status.success(), "{good}: {out:?}");
     }
 }
+
+#[test]
+fn timing_repeats_must_give_the_first_runs_results_bit_for_bit() {
+    let d = tmp("repeats");
+    std::fs::write(d.join("tiny.toml"), TINY).unwrap();
+    let run = |out: &str, repeats: &str, differs: Option<&str>| {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_cannonball"));
+        c.args(["run", "tiny.toml", "--out", out, "--set"])
+            .arg(format!("output.timing_repeats={repeats}"))
+            .current_dir(&d);
+        if let Some(k) = differs {
+            c.env("CANNONBALL_TEST_REPEAT_DIFFERS", k);
+        }
+        let o = c.output().unwrap();
+        let meta: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join(out).join("meta.json")).unwrap())
+                .unwrap();
+        let series = cannonball::store::read_parquet(&d.join(out).join("series.parquet")).unwrap();
+        (o, meta, series)
+    };
+    // Once, and three times: the same status, detail and series.
+    let (o1, m1, s1) = run("once", "1", None);
+    let (o3, m3, s3) = run("thrice", "3", None);
+    assert_eq!(o1.status.code(), Some(1), "{o1:?}"); // time_limit, as above
+    assert_eq!(o3.status.code(), o1.status.code(), "{o3:?}");
+    assert_eq!(
+        (&m3["status"], &m3["detail"]),
+        (&m1["status"], &m1["detail"]),
+        "{m3}"
+    );
+    assert_eq!(m3["timing_repeats"], 3);
+    assert!(cannonball::exec::frame_differences(&s1, &s3).is_empty());
+    // The third run made to differ (its ball 1e-9 faster): the run is
+    // failed and says which repeat and what differed; its files are the
+    // first run's.
+    let (o, m, s) = run("differs", "3", Some("3"));
+    assert_eq!(o.status.code(), Some(1), "{o:?}");
+    assert_eq!(m["status"], "failed", "{m}");
+    let detail = m["detail"].as_str().unwrap();
+    assert!(
+        detail.starts_with("output.timing_repeats: repeat 3 of 3 differs from the first run (")
+            && detail.contains("series ")
+            && detail.contains("ball_speed")
+            && detail.contains("final state ")
+            && detail.contains("large.v")
+            && detail.ends_with("the run does not reproduce; its files are the first run's"),
+        "{detail}"
+    );
+    assert!(cannonball::exec::frame_differences(&s1, &s).is_empty());
+    // A repeat that is not run cannot differ: with two, the hook's third
+    // never happens.
+    let (o, m, _) = run("twice", "2", Some("3"));
+    assert_eq!(o.status.code(), o1.status.code(), "{o:?}");
+    assert_eq!(m["status"], m1["status"], "{m}");
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -387,7 +387,7 @@ fn run_into(
     let resumed_at = resumed.as_ref().map(|s| s.progress());
     let mut resumed = resumed;
     // The engine's part of the run, on a sink of its own; timed.
-    let mut engine_part = |sink: &mut dyn Sink| {
+    let mut engine_part = |p: &Params, sink: &mut dyn Sink| {
         let t = Instant::now();
         if let Some(snap) = resumed.take() {
             let r = engine::resume(p, snap, sink).map(|(o, b, w)| (o, Cow::Owned(b), w));
@@ -407,18 +407,69 @@ fn run_into(
     if let (BedSource::Shared { bed: b, .. }, None) = (source, resumed_at) {
         sink.samples.extend_from_slice(&b.samples);
     }
-    let (result, mut engine_s) = engine_part(&mut sink);
+    let (result, mut engine_s) = engine_part(p, &mut sink);
     if let Some(e) = &sink.checkpoint_error {
         eprintln!("run {}: checkpoints stopped: {e}", store::run_id(p));
     }
     // `output.timing_repeats`: the same run again, for its shortest time
-    // (a work–precision figure's x); the results are the first run's. (A
-    // resumed run has no whole time to repeat.)
-    if result.is_ok() && resumed_at.is_none() {
-        struct Quiet;
-        impl Sink for Quiet {}
-        for _ in 1..p.output.timing_repeats {
-            engine_s = engine_s.min(engine_part(&mut Quiet).1);
+    // (a work–precision figure's x). The engine is deterministic, so every
+    // repeat must end with the first run's results bit for bit: its
+    // series, its outcome and its final state. One that does not makes the
+    // run `failed`, its detail naming the repeat and what differed (the
+    // files stored are the first run's). (A resumed run has no whole time
+    // to repeat.)
+    let mut unrepeatable = None;
+    if let (Ok((outcome, _, world)), None) = (&result, resumed_at) {
+        let first = (p.output.timing_repeats > 1).then(|| world.snapshot());
+        let has_ball = !world.large.is_empty();
+        for k in 2..=p.output.timing_repeats {
+            let nudged = (test_repeat_differs() == Some(k)).then(|| {
+                let mut q = p.clone();
+                q.ball.speed *= 1.0 + 1e-9;
+                q
+            });
+            let mut again = engine::run::Collect::default();
+            if let BedSource::Shared { bed: b, .. } = source {
+                again.samples.extend_from_slice(&b.samples);
+            }
+            let (r, s) = engine_part(nudged.as_ref().unwrap_or(p), &mut again);
+            engine_s = engine_s.min(s);
+            if unrepeatable.is_some() {
+                continue;
+            }
+            let mut what = Vec::new();
+            match r {
+                Err(e) => what.push(format!("it failed: {e}")),
+                Ok((o, _, w)) => {
+                    // Debug text: every float in shortest round-trip form.
+                    if format!("{o:?}") != format!("{outcome:?}") {
+                        what.push("its outcome".to_string());
+                    }
+                    let frame = |s: &[Sample]| store::series_frame(s, has_ball);
+                    match (frame(&sink.samples), frame(&again.samples)) {
+                        (Ok(a), Ok(b)) => {
+                            let d = super::frame_differences(&a, &b);
+                            if !d.is_empty() {
+                                what.push(format!("series {}", d.join(", ")));
+                            }
+                        }
+                        _ => what.push("its series (not framed)".to_string()),
+                    }
+                    if let Some(first) = &first {
+                        let d = super::state_differences(first, &w.snapshot());
+                        if !d.is_empty() {
+                            what.push(format!("final state {}", d.join(", ")));
+                        }
+                    }
+                }
+            }
+            if !what.is_empty() {
+                unrepeatable = Some(format!(
+                    "output.timing_repeats: repeat {k} of {} differs from the first run ({}): the run does not reproduce; its files are the first run's",
+                    p.output.timing_repeats,
+                    what.join("; ")
+                ));
+            }
         }
     }
     if let Some(mut f) = sink.trajectory.take() {
@@ -520,9 +571,24 @@ fn run_into(
             )?;
         }
     }
+    if let Some(why) = unrepeatable {
+        meta.status = Status::Failed;
+        meta.detail = why;
+    }
     let json = serde_json::to_string_pretty(&meta).map_err(|e| StoreError::Other(e.to_string()))?;
     store::write_atomic(&w.path("meta.json"), json.as_bytes())?;
     Ok(meta)
+}
+
+/// The tests' repeat that differs: `CANNONBALL_TEST_REPEAT_DIFFERS=<k>`
+/// runs timing repeat `k` (2: the first repeat) with the ball launched
+/// 1e-9 faster, as an engine that did not reproduce would differ. Unset in
+/// normal use.
+fn test_repeat_differs() -> Option<u32> {
+    std::env::var("CANNONBALL_TEST_REPEAT_DIFFERS")
+        .ok()?
+        .parse()
+        .ok()
 }
 
 /// The drag-law fit of a run's shot (`analysis::drag`), with depths from
