@@ -458,3 +458,205 @@ fn a_killed_run_continues_whatever_form_its_out_folder_is_typed_in() {
         kill_and_continue(tag, &[], form);
     }
 }
+
+/// A tiny scene run by `cannonball run` (4000 shot steps), for the
+/// choice among checkpoints.
+const TINY: &str = r#"
+name = "choice"
+seed = 3
+[box]
+side = 0.12
+[bed]
+count = 80
+[ball]
+diameter = 0.05
+mass = 0.5
+[contact]
+tangential = "coulomb"
+[settle]
+min_time = 0.02
+max_time = 0.05
+[stop]
+min_time = 0.02
+max_time = 0.04
+"#;
+
+/// `cannonball run t.toml --out <out>` in `d` with checkpoints on (none by
+/// the clock) and `sets`; killed after shot step `die` when given, with a
+/// checkpoint there.
+fn tiny_run(d: &Path, out: &str, sets: &[&str], die: Option<u64>) -> std::process::Output {
+    let mut c = bin();
+    c.current_dir(d)
+        .args(["run", "t.toml", "--out", out, "-j", "1"])
+        .args(["--set", "output.checkpoint_every=1e6"]);
+    for s in sets {
+        c.args(["--set", s]);
+    }
+    if let Some(at) = die {
+        c.env("CANNONBALL_TEST_DIE_AT", format!("shot:{at}"));
+    }
+    let o = c.output().unwrap();
+    if die.is_some() {
+        use std::os::unix::process::ExitStatusExt;
+        assert_eq!(o.status.signal(), Some(9), "to die by SIGKILL: {o:?}");
+    } else {
+        assert!(d.join(out).join("meta.json").exists(), "{o:?}");
+    }
+    o
+}
+
+/// The shot step of the checkpoint in partial folder `p`.
+fn step_of(p: &Path) -> u64 {
+    let f = checkpoint::decode(&std::fs::read(p.join(checkpoint::FILE)).unwrap()).unwrap();
+    assert_eq!(f.snapshot.phase, Phase::Shot);
+    f.snapshot.world.steps
+}
+
+/// `p` renamed to the partial folder of its run written by `host`, `pid`.
+fn as_writer(p: &Path, host: &str, pid: u64) -> PathBuf {
+    let name = p.file_name().unwrap().to_str().unwrap();
+    let run = name.split(".partial-").next().unwrap();
+    let to = p.with_file_name(format!("{run}.partial-{host}-{pid}-0"));
+    std::fs::rename(p, &to).unwrap();
+    to
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), to.join(e.file_name())).unwrap();
+    }
+}
+
+#[test]
+fn a_checkpoint_of_another_configuration_or_version_is_passed_over() {
+    let d = tmp("otherconfig");
+    std::fs::write(d.join("t.toml"), TINY).unwrap();
+    tiny_run(&d, "plain", &[], None);
+    // Into the same folder name: a run of other physics (another run id),
+    // and one of this run's id whose output differs (another
+    // configuration: the checkpoint's series is sampled otherwise).
+    for (out, set, why) in [
+        ("c", "bead.gamma=150", "it is of run "),
+        (
+            "s",
+            "output.sample_every=2e-3",
+            "it was written for another configuration",
+        ),
+    ] {
+        tiny_run(&d, out, &[set], Some(2000));
+        let left = partials(&d.join(out));
+        assert_eq!(left.len(), 1);
+        let name = left[0].file_name().unwrap().to_str().unwrap().to_string();
+        let o = tiny_run(&d, out, &[], None);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            err.lines().any(|l| l.starts_with("passed over ")
+                && l.contains(&format!("{name}/checkpoint.bin: {why}")))
+                && !err.contains("continues from its checkpoint"),
+            "{set}: {err}"
+        );
+        assert_eq!(
+            series_bits(&d.join(out)),
+            series_bits(&d.join("plain")),
+            "{set}"
+        );
+    }
+    // This run's own checkpoint, written by another version.
+    tiny_run(&d, "v", &[], Some(2000));
+    let left = partials(&d.join("v"));
+    let path = left[0].join(checkpoint::FILE);
+    let mut f = checkpoint::decode(&std::fs::read(&path).unwrap()).unwrap();
+    f.crate_version = "0.0.1-other".into();
+    std::fs::write(&path, checkpoint::encode(&f).unwrap()).unwrap();
+    let name = left[0].file_name().unwrap().to_str().unwrap().to_string();
+    let o = tiny_run(&d, "v", &[], None);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.lines().any(|l| l.starts_with("passed over ")
+            && l.contains(&format!(
+                "{name}/checkpoint.bin: it was written by version 0.0.1-other"
+            )))
+            && !err.contains("continues from its checkpoint"),
+        "{err}"
+    );
+    assert_eq!(series_bits(&d.join("v")), series_bits(&d.join("plain")));
+    // The passed-over folders were this host's, their writers dead: gone
+    // once the run is stored.
+    for out in ["c", "s", "v"] {
+        assert!(
+            partials(&d.join(out)).is_empty(),
+            "{out}: {:?}",
+            partials(&d.join(out))
+        );
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn of_several_checkpoints_the_most_advanced_is_continued_from() {
+    let d = tmp("advanced");
+    std::fs::write(d.join("t.toml"), TINY).unwrap();
+    tiny_run(&d, "plain", &[], None);
+    let out = d.join("m");
+    let host = store::host();
+    // A checkpoint at shot step 1000, kept as two dead writers' folders
+    // (pids no process can have) that sort before and after any other.
+    tiny_run(&d, "m", &[], Some(1000));
+    let first = partials(&out);
+    assert_eq!(first.len(), 1);
+    let early = as_writer(&first[0], host, 100_000_000);
+    let late = early.with_file_name(format!(".m.partial-{host}-999999999-0"));
+    copy_dir(&early, &late);
+    // A run that continues from one of them and dies at step 3000, with
+    // its checkpoint there.
+    tiny_run(&d, "m", &[], Some(3000));
+    let mut steps: Vec<u64> = partials(&out).iter().map(|p| step_of(p)).collect();
+    steps.sort();
+    assert_eq!(steps, [1000, 3000], "{:?}", partials(&out));
+    // Step 1000 again as the first and the last folder listed.
+    copy_dir(&late, &early);
+    let listed: Vec<u64> = partials(&out).iter().map(|p| step_of(p)).collect();
+    assert_eq!(
+        (listed.len(), listed[0], listed[2]),
+        (3, 1000, 1000),
+        "{listed:?}"
+    );
+    // The next run takes step 3000, whichever folder sorts first.
+    let o = tiny_run(&d, "m", &[], None);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("continues from its checkpoint at shot t = 0.030000 s (step 3000)"),
+        "{err}"
+    );
+    assert_eq!(series_bits(&out), series_bits(&d.join("plain")));
+    assert_eq!(meta_of(&out), meta_of(&d.join("plain")));
+    assert!(partials(&out).is_empty(), "{:?}", partials(&out));
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn another_hosts_checkpoint_is_continued_from_and_never_deleted() {
+    let d = tmp("otherhost");
+    std::fs::write(d.join("t.toml"), TINY).unwrap();
+    tiny_run(&d, "plain", &[], None);
+    let out = d.join("h");
+    tiny_run(&d, "h", &[], Some(2000));
+    // As if a node of the cluster wrote it (its writer may be alive).
+    let theirs = as_writer(&partials(&out)[0], "elsewhere_node", 1);
+    let bytes = std::fs::read(theirs.join(checkpoint::FILE)).unwrap();
+    let o = tiny_run(&d, "h", &[], None);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("continues from its checkpoint at shot t = 0.020000 s (step 2000)")
+            && err.contains(".h.partial-elsewhere_node-1-0"),
+        "{err}"
+    );
+    assert_eq!(series_bits(&out), series_bits(&d.join("plain")));
+    assert_eq!(meta_of(&out), meta_of(&d.join("plain")));
+    // Read, copied, never written, renamed or removed.
+    assert_eq!(partials(&out), std::slice::from_ref(&theirs));
+    assert!(std::fs::read(theirs.join(checkpoint::FILE)).unwrap() == bytes);
+    let _ = std::fs::remove_dir_all(&d);
+}
