@@ -608,7 +608,8 @@ fn run(
             );
             if m.settled == Some(false) {
                 println!(
-                    "warning: the bed never settled (hit settle.max_time); the run is flagged"
+                    "warning: the bed never settled (its settle ended {}); the run is flagged",
+                    m.settle.as_ref().map_or("?", |o| o.reason.name())
                 );
             }
             if m.status == store::Status::Done {

@@ -663,6 +663,12 @@ fn stiff_springs_past_the_limit_are_refused_and_run_anyway_make_energy_in_the_se
         meta["shot"].is_null(),
         "a shot after an unstable settle: {meta}"
     );
+    assert_eq!(meta["settled"], false, "a bed that blew up has not settled");
+    assert!(
+        String::from_utf8_lossy(&out.stdout)
+            .contains("warning: the bed never settled (its settle ended unstable)"),
+        "{out:?}"
+    );
     assert!(
         meta["detail"]
             .as_str()

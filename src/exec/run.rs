@@ -529,10 +529,14 @@ fn run_into(
             meta.max_energy_residual_ratio = phases()
                 .map(|o| o.energy.max_residual_ratio)
                 .reduce(f64::max);
-            meta.settled = outcome
-                .settle
-                .as_ref()
-                .map(|o| o.reason != engine::StopReason::TimeLimit);
+            // Settled: a stop rule ended the settle (not its cap, a guard
+            // or an escape).
+            meta.settled = outcome.settle.as_ref().map(|o| {
+                matches!(
+                    o.reason,
+                    engine::StopReason::Settled | engine::StopReason::Stagnant
+                )
+            });
             meta.settle = outcome.settle.clone();
             meta.shot = outcome.shot.clone();
             meta.bodies = world.len();
