@@ -98,18 +98,20 @@ impl Normal for Hooke {
 /// Hertz's elastic force F = K ξ^{3/2} with K = (4/3) E* √R*, and the
 /// Tsuji dashpot G ξ^{1/4} v_n with G = ĉ √(K m*): its restitution is the
 /// same at every impact speed and is set by ĉ alone ([`hertz_damping`]).
-/// A pair's `PairCoef` holds (4/3) E* in `kn` and ĉ in `gamma`;
-/// [`Normal::of_contact`] makes them K and G for the contact.
+/// A pair's `PairCoef` holds (4/3) E* in `kn`, ĉ in `gamma` and 8 G* in
+/// `kt` (read by [`MindlinTangential`]); [`Normal::of_contact`] makes them
+/// K, G and 8 G* √R* for the contact.
 pub struct Hertz;
 impl Normal for Hertz {
     const PER_CONTACT: bool = true;
     const EXACT_TRAPEZOID: bool = false;
     #[inline(always)]
     fn of_contact(c: &PairCoef, r_eff: f64, m_eff: f64) -> PairCoef {
-        let k = c.kn * r_eff.sqrt();
+        let sr = r_eff.sqrt();
+        let k = c.kn * sr;
         PairCoef {
             kn: k,
-            kt: c.kt,
+            kt: c.kt * sr,
             gamma: c.gamma * (k * m_eff).sqrt(),
             mu: c.mu,
         }
@@ -142,13 +144,20 @@ pub fn reduced_modulus(a: &MaterialSpec, b: &MaterialSpec) -> f64 {
         + (1.0 - b.poisson_ratio.powi(2)) / b.youngs_modulus)
 }
 
+/// G* of two materials: 1 / ((2 − ν₁)/G₁ + (2 − ν₂)/G₂), G = E / (2 (1 + ν)).
+pub fn reduced_shear_modulus(a: &MaterialSpec, b: &MaterialSpec) -> f64 {
+    let g = |m: &MaterialSpec| m.youngs_modulus / (2.0 * (1.0 + m.poisson_ratio));
+    1.0 / ((2.0 - a.poisson_ratio) / g(a) + (2.0 - b.poisson_ratio) / g(b))
+}
+
 /// The Hertz coefficients of a material pair: (4/3) E*, the dashpot's ĉ
 /// for the pair's restitution √(e₁ e₂) (the clamp changes it: the contact
-/// then ends where the force does), μ = √(μ₁ μ₂).
+/// then ends where the force does), 8 G* (Mindlin's k_t = 8 G* √(R* ξ)),
+/// μ = √(μ₁ μ₂).
 pub fn hertz_pair(a: &MaterialSpec, b: &MaterialSpec, clamp: bool) -> PairCoef {
     PairCoef {
         kn: 4.0 / 3.0 * reduced_modulus(a, b),
-        kt: 0.0,
+        kt: 8.0 * reduced_shear_modulus(a, b),
         gamma: hertz_damping((a.restitution * b.restitution).sqrt(), clamp),
         mu: (a.friction * b.friction).sqrt(),
     }
@@ -327,14 +336,19 @@ pub trait Tangential: Send + Sync + 'static {
     const ROTATION: bool;
     /// The model dissipates energy (its force does negative work).
     const DISSIPATES: bool;
+    /// The model reads the contact's overlap of the last step (`xi_then`);
+    /// the kernels compute it only for such a model (others get ξ).
+    const THEN: bool = false;
     /// Tangential force on body i, and the power it dissipates [W] (energy
     /// stored in a history spring is not dissipated). `vc` is the relative
     /// velocity of the contact points (i minus j), `vn` its normal
     /// component, `fn_mag` the normal force (positive = repulsive), `shear`
-    /// the contact's history.
+    /// the contact's history, `xi_then` the overlap where its history was
+    /// last written ([`Tangential::THEN`]).
     fn force(
         c: &PairCoef,
         xi: f64,
+        xi_then: f64,
         fn_mag: f64,
         n: &V3,
         vc: &V3,
@@ -353,6 +367,7 @@ impl Tangential for NoTangential {
     #[inline(always)]
     fn force(
         _: &PairCoef,
+        _: f64,
         _: f64,
         _: f64,
         _: &V3,
@@ -376,6 +391,7 @@ impl Tangential for PaperTangential {
     fn force(
         c: &PairCoef,
         xi: f64,
+        _: f64,
         _: f64,
         n: &V3,
         vc: &V3,
@@ -412,6 +428,7 @@ impl Tangential for CoulombTangential {
     fn force(
         c: &PairCoef,
         _: f64,
+        _: f64,
         fn_mag: f64,
         n: &V3,
         vc: &V3,
@@ -437,6 +454,86 @@ impl Tangential for CoulombTangential {
         let p = -ft.dot(&vt) - 0.5 * c.kt * (s.norm_squared() - s_old2) / dt;
         *shear = s;
         (ft, p)
+    }
+}
+
+/// Mindlin's tangential spring of a Hertz contact, k_t = 8 G* √(R* ξ)
+/// (`kt` of the contact's coefficients is 8 G* √R*), with a dashpot
+/// γ_t = G ξ^{1/4} √(k_t / S_n), S_n = dF_n/dξ = 2 E* √(R* ξ): the normal
+/// dashpot's ratio to its stiffness (LIGGGHTS' rule, one β from e for
+/// both), capped at μ|F_n| (Coulomb; the spring then holds the capped force
+/// less the dashpot's, as LAMMPS does).
+///
+/// The history is the spring's force, stepped by ΔF = −k_t(ξ) v_t dt, and
+/// scaled by a/a_then = √(ξ/ξ_then) where the contact unloads (LAMMPS's
+/// `mindlin_rescale/force`; Walton and Braun's unloading rule). Of the
+/// rules LAMMPS and LIGGGHTS offer this is the one whose stored energy
+/// |F|²/(2 k_t) never grows by the normal motion alone: loading at a held
+/// force stiffens the spring (its energy falls), unloading scales the
+/// force with the contact radius (its energy falls with a); and the force
+/// goes to zero with the contact. A spring stored as a displacement
+/// (LIGGGHTS' `tangential history`, LAMMPS's `mindlin`) has the force
+/// k_t(ξ) s: loading at a held s makes energy from nothing, which the
+/// energy book would read as an unstable step. What the spring's energy
+/// loses to the normal motion, and to the projection into the new tangent
+/// plane, is counted as dissipated.
+pub struct MindlinTangential;
+impl Tangential for MindlinTangential {
+    const HISTORY: bool = true;
+    const ROTATION: bool = true;
+    const DISSIPATES: bool = true;
+    const THEN: bool = true;
+    #[inline(always)]
+    fn force(
+        c: &PairCoef,
+        xi: f64,
+        xi_then: f64,
+        fn_mag: f64,
+        n: &V3,
+        vc: &V3,
+        vn: f64,
+        shear: &mut V3,
+        dt: f64,
+    ) -> (V3, f64) {
+        let vt = vc - n * vn;
+        let a = xi.sqrt();
+        let kt = c.kt * a;
+        let f_old = *shear;
+        // The energy the spring held where it was written (none at the
+        // contact's first step: its history is zero).
+        let u_old = if xi_then > 0.0 {
+            0.5 * f_old.norm_squared() / (c.kt * xi_then.sqrt())
+        } else {
+            0.0
+        };
+        let mut fs = f_old - n * f_old.dot(n);
+        if xi < xi_then {
+            fs *= (xi / xi_then).sqrt();
+        }
+        fs -= vt * (kt * dt);
+        // γ_t = G ξ^{1/4} √(k_t / S_n), k_t / S_n = c.kt / (1.5 c.kn).
+        let gt = c.gamma * a.sqrt() * (c.kt / (1.5 * c.kn)).sqrt();
+        let mut ft = fs - vt * gt;
+        let cap = c.mu * fn_mag.abs();
+        let f2 = ft.norm_squared();
+        if f2 > cap * cap {
+            ft *= cap / f2.sqrt();
+            fs = ft + vt * gt;
+        }
+        let u_new = 0.5 * fs.norm_squared() / kt;
+        *shear = fs;
+        (ft, -ft.dot(&vt) - (u_new - u_old) / dt)
+    }
+}
+
+/// The energy held by a Mindlin spring of force `f` at overlap ξ of a
+/// contact of coefficients `c` ([`MindlinTangential`]): |F|² / (2 k_t).
+#[inline(always)]
+pub fn mindlin_energy(c: &PairCoef, xi: f64, f: &V3) -> f64 {
+    if xi > 0.0 {
+        0.5 * f.norm_squared() / (c.kt * xi.sqrt())
+    } else {
+        0.0
     }
 }
 
@@ -491,6 +588,22 @@ pub fn contact_parts<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bo
     shear: &mut V3,
     dt: f64,
 ) -> ContactForce {
+    contact_parts_then::<N, T, DAMP, CLAMP>(c, xi, xi, n, vc, shear, dt)
+}
+
+/// [`contact_parts`] with the overlap of the last step, `xi_then`, for
+/// tangential laws that read it ([`Tangential::THEN`]).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub fn contact_parts_then<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bool>(
+    c: &PairCoef,
+    xi: f64,
+    xi_then: f64,
+    n: &V3,
+    vc: &V3,
+    shear: &mut V3,
+    dt: f64,
+) -> ContactForce {
     let vn = vc.dot(n);
     let el = N::elastic(c, xi);
     let mut fn_mag = el;
@@ -503,7 +616,7 @@ pub fn contact_parts<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bo
         fn_mag = 0.0;
         clamped = true;
     }
-    let (ft, pt) = T::force(c, xi, fn_mag, n, vc, vn, shear, dt);
+    let (ft, pt) = T::force(c, xi, xi_then, fn_mag, n, vc, vn, shear, dt);
     let f = n * fn_mag + ft;
     let tq = if T::ROTATION {
         n.cross(&ft)

@@ -8,7 +8,7 @@
 use std::ops::Range;
 
 use super::V3;
-use super::contact::{Normal, Tangential, contact_parts};
+use super::contact::{Normal, Tangential, contact_parts_then};
 use super::integrate::Scheme;
 use super::walls::wall_contacts;
 use super::world::World;
@@ -234,12 +234,31 @@ macro_rules! region_body {
                         &mut dummy
                     };
                     let cc = coef();
+                    // The overlap of the last step, for a tangential law
+                    // that reads it (at the first step: this one's).
+                    let then = if T::THEN && !$init {
+                        rs - unsafe { *xn.get(i) - *xn.get(j) }.norm()
+                    } else {
+                        rs - r
+                    };
                     // The springs' quadrature error where the contact began
                     // (a nonlinear spring's at every step in touch).
                     if diss && !$init && (!was || !N::EXACT_TRAPEZOID) {
-                        e_i += switching::<N>(&cc, xn, i, j, rs, rs - r);
+                        e_i += if T::THEN {
+                            N::quadrature_error(&cc, then, rs - r)
+                        } else {
+                            switching::<N>(&cc, xn, i, j, rs, rs - r)
+                        };
                     }
-                    let k = contact_parts::<N, T, DAMP, CLAMP>(&cc, rs - r, &nrm, &vc, shear, dt);
+                    let k = contact_parts_then::<N, T, DAMP, CLAMP>(
+                        &cc,
+                        rs - r,
+                        then,
+                        &nrm,
+                        &vc,
+                        shear,
+                        dt,
+                    );
                     *f = k.force;
                     f_i += k.force;
                     if DAMP {
@@ -318,11 +337,28 @@ macro_rules! region_body {
                     } else {
                         &mut dummy
                     };
+                    let then = if T::THEN && !$init {
+                        gap_then()
+                    } else {
+                        rs - r
+                    };
                     if diss && !$init && (!was || !N::EXACT_TRAPEZOID) {
-                        let e = N::quadrature_error(&cb, gap_then(), rs - r);
+                        let e = N::quadrature_error(
+                            &cb,
+                            if T::THEN { then } else { gap_then() },
+                            rs - r,
+                        );
                         unsafe { *work.at(i) -= e };
                     }
-                    let k = contact_parts::<N, T, DAMP, CLAMP>(&cb, rs - r, &nrm, &vc, shear, dt);
+                    let k = contact_parts_then::<N, T, DAMP, CLAMP>(
+                        &cb,
+                        rs - r,
+                        then,
+                        &nrm,
+                        &vc,
+                        shear,
+                        dt,
+                    );
                     unsafe {
                         *fo.at(i) += k.force;
                         *cf.at(slot) = k.force;

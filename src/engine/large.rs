@@ -126,6 +126,7 @@ impl World {
                 &self.model.walls,
                 &self.model.ball_wall,
                 &xb,
+                (!init).then_some(&lg.xn[b]),
                 &vb,
                 &w,
                 rb,

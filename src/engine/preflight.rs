@@ -102,6 +102,11 @@ pub struct PairRow {
     /// Hertz's undamped closed forms at the approach speed).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rayleigh_time: Option<f64>,
+    /// Under Mindlin's spring, √(3.5 k_t / m*) of its tangential mode at
+    /// the largest overlap [1/s] (`limit_dt` is then the lower of the two
+    /// modes').
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tangential_omega0: Option<f64>,
 }
 
 /// The preflight of one scene.
@@ -294,24 +299,42 @@ struct HertzContact {
     k: f64,
     c_hat: f64,
     rayleigh: f64,
+    /// Under Mindlin's spring: the tangential mode's stiffness and dashpot
+    /// at the largest overlap, as an oscillator of the contact's m*: a
+    /// tangential force F moves the contact points apart at
+    /// F (1/m_i + 1/m_j)(1 + R²m/I) = 3.5 F / m* for solid spheres, so
+    /// 3.5 k_t and 3.5 γ_t. With k_t / S_n = 4 G*/E* (0.86 for glass) the
+    /// mode is √3 as fast as the normal one: it sets the limit.
+    tangential: Option<(f64, f64)>,
 }
 
 /// A Hertz contact of pair coefficients `pc` (`contact::hertz_pair`) and
 /// reduced radius `r_eff`, linearised where it is stiffest: k_n = dF/dξ
 /// and the dashpot at the largest overlap of an undamped impact at the
 /// contact's top speed.
-fn linearise(c: &mut Contact, pc: &PairCoef, r_eff: f64, rayleigh: f64) {
+fn linearise(c: &mut Contact, pc: &PairCoef, r_eff: f64, rayleigh: f64, mindlin: bool) {
     let k = pc.kn * r_eff.sqrt();
     let hi = HertzImpact { k, m_eff: c.m_eff };
     let v = c.speed.max(MIN_HERTZ_SPEED);
     let xi = hi.max_overlap(v);
     c.kn = hi.peak_stiffness(v);
     c.gamma = pc.gamma * (k * c.m_eff).sqrt() * xi.sqrt().sqrt();
+    // Mindlin's k_t = 8 G* √(R* ξ) and γ_t = γ_n √(k_t / S_n), S_n = dF/dξ.
+    let tangential = mindlin.then(|| {
+        let kt = pc.kt * (r_eff * xi).sqrt();
+        (3.5 * kt, 3.5 * c.gamma * (kt / c.kn).sqrt())
+    });
     c.hertz = Some(HertzContact {
         k,
         c_hat: pc.gamma,
         rayleigh,
+        tangential,
     });
+}
+
+/// The scene's tangential law is Mindlin's.
+fn mindlin(p: &Params) -> bool {
+    p.contact.tangential == crate::scenario::params::Tangential::Mindlin
 }
 
 /// The probe's two beads under the Hertz law (see [`linearise`]).
@@ -320,7 +343,7 @@ fn hertz_probe(p: &Params, mut c: Contact) -> Contact {
         let pc = Model::from_params(p).bead_bead;
         let r = c.r_small;
         let ray = body_rayleigh(p, &p.bed.material, 2.0 * c.m_eff, r);
-        linearise(&mut c, &pc, 0.5 * r, ray);
+        linearise(&mut c, &pc, 0.5 * r, ray, mindlin(p));
     }
     c
 }
@@ -374,7 +397,16 @@ fn row(c: Contact, p: &Params, dt: f64, clamp: bool) -> PairRow {
     let f = DENSE_FACTOR;
     let omega_dt = f * o.omega0 * dt;
     let limit = limit_of(p, &c, f * zeta);
-    let limit_dt = limit.map(|h| h / (f * o.omega0));
+    let mut limit_dt = limit.map(|h| h / (f * o.omega0));
+    // Mindlin's tangential mode, the same test; the row's limit the lower.
+    let tangential = c.hertz.and_then(|h| h.tangential).map(|(kt, gt)| {
+        let ot = Oscillator::new(kt, gt, c.m_eff);
+        let lim = limit_of(p, &c, f * ot.zeta());
+        (ot, lim, lim.map(|h| h / (f * ot.omega0)))
+    });
+    if let Some((_, _, Some(t))) = tangential {
+        limit_dt = Some(limit_dt.map_or(t, |n| n.min(t)));
+    }
     let mut findings = Vec::new();
     let mut verdict = Verdict::Ok;
     let mut flag = |v: Verdict, text: String| {
@@ -393,6 +425,21 @@ fn row(c: Contact, p: &Params, dt: f64, clamp: bool) -> PairRow {
             ),
         ),
         _ => {}
+    }
+    if let Some((ot, Some(h), t_dt)) = tangential
+        && f * ot.omega0 * dt > h
+    {
+        flag(
+            Verdict::Unstable,
+            format!(
+                "{}: Mindlin's tangential mode (3.5 k_t / m*, k_t = 8 G* sqrt(R* xi) at the largest overlap): ω·dt = {:.3} (dense, ζ = {:.3}) is past the {} limit {h:.3}; dt ≤ {:.3e} s would be stable",
+                c.pair,
+                f * ot.omega0 * dt,
+                f * ot.zeta(),
+                scheme_name(p),
+                t_dt.unwrap_or(0.0)
+            ),
+        );
     }
     if zeta < 0.0 {
         flag(
@@ -447,6 +494,7 @@ fn row(c: Contact, p: &Params, dt: f64, clamp: bool) -> PairRow {
     }
     PairRow {
         rayleigh_time: c.hertz.map(|h| h.rayleigh),
+        tangential_omega0: tangential.map(|(ot, _, _)| ot.omega0),
         pair: c.pair,
         m_eff: c.m_eff,
         kn: c.kn,
@@ -537,7 +585,7 @@ fn contacts(p: &Params, bodies: Option<&[BodyInit]>) -> Vec<Contact> {
             hertz: None,
         };
         if let Some((pc, r_eff, rayleigh)) = hz {
-            linearise(&mut contact, &pc, r_eff, rayleigh);
+            linearise(&mut contact, &pc, r_eff, rayleigh, mindlin(p));
         }
         out.push(contact)
     };
@@ -824,6 +872,23 @@ impl fmt::Display for Preflight {
                         "  {:<32} Rayleigh time {t:.3e} s: dt = {:.3} of it",
                         r.pair,
                         self.dt / t
+                    )?;
+                }
+            }
+        }
+        if self.rows.iter().any(|r| r.tangential_omega0.is_some()) {
+            writeln!(
+                f,
+                "Mindlin: the tangential mode √(3.5 k_t / m*) at the largest overlap; dt_max is the lower of the two modes' limits"
+            )?;
+            for r in &self.rows {
+                if let Some(w) = r.tangential_omega0 {
+                    writeln!(
+                        f,
+                        "  {:<32} ω_t {w:.3e} 1/s ({:.2} ω0), ω_t·dt = {:.3}",
+                        r.pair,
+                        w / r.omega0,
+                        self.dense_factor * w * self.dt
                     )?;
                 }
             }

@@ -2,7 +2,7 @@
 //! (m_eff = m), normals pointing into the box.
 
 use super::V3;
-use super::contact::{Normal, PairCoef, Tangential, contact_parts};
+use super::contact::{Normal, PairCoef, Tangential, contact_parts_then};
 
 /// The box walls present in the scene.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -112,14 +112,18 @@ impl Walls {
 
 /// Contacts of one body with the box walls (SPEC §2). Returns (force,
 /// torque). `shear` is the body's history, one slot per plane (unused
-/// unless the tangential model keeps history). What the walls dissipate is
-/// counted from their work (`World::energy_raw`), not from a power here.
+/// unless the tangential model keeps history); `x_then` the body's
+/// position of the last step, read by tangential laws that read the last
+/// overlap (`Tangential::THEN`; none: this step's). What the walls
+/// dissipate is counted from their work (`World::energy_raw`), not from a
+/// power here.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub fn wall_forces<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bool>(
     walls: &Walls,
     c: &PairCoef,
     x: &V3,
+    x_then: Option<&V3>,
     v: &V3,
     w: &V3,
     r: f64,
@@ -132,8 +136,11 @@ pub fn wall_forces<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bool
     } else {
         0
     };
+    // (Where the law reads the last overlap, the quadrature error that
+    // comes with it is not wanted here.)
+    let then = if T::THEN { x_then } else { None };
     let (f, t, _) =
-        wall_contacts::<N, T, DAMP, CLAMP>(walls, c, mask, x, None, v, w, r, m, shear, dt);
+        wall_contacts::<N, T, DAMP, CLAMP>(walls, c, mask, x, then, v, w, r, m, shear, dt);
     (f, t)
 }
 
@@ -142,7 +149,9 @@ pub fn wall_forces<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bool
 /// position of the last step the walls' springs' quadrature error over the
 /// step (see `kernels::switching`) for every plane it began or ended
 /// touching, in the same plane loop: `mask` then holds the planes near at
-/// either end ([`Walls::near_mask_either`]).
+/// either end ([`Walls::near_mask_either`]). A tangential law that reads
+/// the last overlap (`Tangential::THEN`) reads it from `book` too (none:
+/// this step's).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub fn wall_contacts<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bool>(
@@ -184,11 +193,13 @@ pub fn wall_contacts<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bo
         m &= m - 1;
         let (axis, pos, sign) = walls.by_slot[slot];
         let xi = r - sign * (x[axis] - pos);
+        let mut xi_then = xi;
         if let Some(then) = book {
             let then = r - sign * (then[axis] - pos);
             if (then > 0.0) != (xi > 0.0) || (!N::EXACT_TRAPEZOID && then > 0.0) {
                 e += N::quadrature_error(c, then, xi);
             }
+            xi_then = then;
         }
         if xi <= 0.0 {
             if T::HISTORY {
@@ -202,7 +213,8 @@ pub fn wall_contacts<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bo
         if T::ROTATION {
             vc -= (w * r).cross(&n);
         }
-        let k = contact_parts::<N, T, DAMP, CLAMP>(c, xi, &n, &vc, &mut shear[slot], dt);
+        let k =
+            contact_parts_then::<N, T, DAMP, CLAMP>(c, xi, xi_then, &n, &vc, &mut shear[slot], dt);
         f += k.force;
         if T::ROTATION {
             t -= k.torque * r;

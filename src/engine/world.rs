@@ -16,8 +16,8 @@ use std::time::Instant;
 use super::V3;
 use super::bodies::{Bodies, BodyInit, Layout};
 use super::contact::{
-    CoulombTangential, Hertz, Hooke, NoTangential, Normal, PairCoef, PaperTangential, Tangential,
-    hertz_pair,
+    CoulombTangential, Hertz, Hooke, MindlinTangential, NoTangential, Normal, PairCoef,
+    PaperTangential, Tangential, hertz_pair, mindlin_energy,
 };
 use super::integrate::{Beeman, Gear, Scheme, SymplecticEuler, Verlet};
 use super::neighbor::VerletList;
@@ -166,6 +166,7 @@ impl Model {
             TangentialKind::Paper => of_s!(PaperTangential),
             TangentialKind::None => of_s!(NoTangential),
             TangentialKind::Coulomb => of_s!(CoulombTangential),
+            TangentialKind::Mindlin => of_s!(MindlinTangential),
         }
     }
 
@@ -489,16 +490,20 @@ impl World {
                     TangentialKind::Paper => go_s!($n, PaperTangential),
                     TangentialKind::None => go_s!($n, NoTangential),
                     TangentialKind::Coulomb => go_s!($n, CoulombTangential),
+                    TangentialKind::Mindlin => {
+                        unreachable!("validated: Mindlin's spring is the Hertz law's")
+                    }
                 }
             };
         }
         match self.model.normal {
             NormalKind::Hooke => go_t!(Hooke),
-            // Validated: the Hertz law has no tangential law yet.
-            NormalKind::Hertz => {
-                assert_eq!(self.model.tangential, TangentialKind::None);
-                go_s!(Hertz, NoTangential)
-            }
+            // Validated: the Hertz law takes Mindlin's spring or none.
+            NormalKind::Hertz => match self.model.tangential {
+                TangentialKind::Mindlin => go_s!(Hertz, MindlinTangential),
+                TangentialKind::None => go_s!(Hertz, NoTangential),
+                t => unreachable!("validated: the Hertz law with the {t:?} tangential law"),
+            },
         }
     }
 
@@ -688,10 +693,16 @@ impl World {
             let rs = ri + rj;
             (r < rs).then(|| (rs - r, 2.0 * ri.min(rj), ri * rj / rs))
         };
-        let mut note = |xi: f64, d: f64, pc: &PairCoef, r_eff: f64| {
+        // Mindlin's springs hold |F|² / (2 k_t(ξ)): each read with its
+        // contact's overlap (the others' ½ k_t |s|² below).
+        let mindlin = c.tangential == TangentialKind::Mindlin;
+        let mut note = |xi: f64, d: f64, pc: &PairCoef, r_eff: f64, shear: Option<&V3>| {
             contacts += 1;
             max_ratio = max_ratio.max(xi / d);
-            let e = energy(xi, pc, r_eff);
+            let mut e = energy(xi, pc, r_eff);
+            if let Some(s) = shear.filter(|_| mindlin) {
+                e += mindlin_energy(&Hertz::of_contact(pc, r_eff, 1.0), xi, s);
+            }
             elastic += e;
             e
         };
@@ -701,33 +712,36 @@ impl World {
                 let j = self.nl.nbr[k] as usize;
                 let r = (b.x[i] - b.x[j]).norm();
                 if let Some((xi, d, r_eff)) = spheres(b.radius[i], b.radius[j], r) {
-                    note(xi, d, &c.bead_bead, r_eff);
+                    note(xi, d, &c.bead_bead, r_eff, self.shear.get(k));
                 }
             }
-            for &(_, axis, pos, sign) in c.walls.planes() {
+            for &(slot, axis, pos, sign) in c.walls.planes() {
                 let xi = b.radius[i] - sign * (b.x[i][axis] - pos);
                 if xi > 0.0 {
-                    elastic_walls += note(xi, 2.0 * b.radius[i], &c.bead_wall, b.radius[i]);
+                    let s = self.wall_shear.get(i).map(|w| &w[slot]);
+                    elastic_walls += note(xi, 2.0 * b.radius[i], &c.bead_wall, b.radius[i], s);
                 }
             }
         }
         let lg = &self.large;
+        let n = b.len();
         for k in 0..lg.len() {
             for &i in &self.cand[self.cand_start[k]..self.cand_start[k + 1]] {
                 let i = i as usize;
                 let r = (b.x[i] - lg.x[k]).norm();
                 if let Some((xi, d, r_eff)) = spheres(b.radius[i], lg.radius[k], r) {
-                    note(xi, d, &c.ball_bead, r_eff);
+                    note(xi, d, &c.ball_bead, r_eff, self.large_shear.get(k * n + i));
                 }
             }
-            for &(_, axis, pos, sign) in c.walls.planes() {
+            for &(slot, axis, pos, sign) in c.walls.planes() {
                 let xi = lg.radius[k] - sign * (lg.x[k][axis] - pos);
                 if xi > 0.0 {
-                    elastic_walls += note(xi, 2.0 * lg.radius[k], &c.ball_wall, lg.radius[k]);
+                    let s = self.large_wall_shear.get(k).map(|w| &w[slot]);
+                    elastic_walls += note(xi, 2.0 * lg.radius[k], &c.ball_wall, lg.radius[k], s);
                 }
             }
         }
-        if self.needs.history {
+        if self.needs.history && !mindlin {
             let spring = |kt: f64, s: &V3| 0.5 * kt * s.norm_squared();
             elastic += self
                 .shear

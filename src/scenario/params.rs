@@ -526,6 +526,12 @@ pub enum Tangential {
     /// Linear history spring capped at μ|F_n| (Cundall–Strack, LAMMPS
     /// `hooke/history` without tangential damping), with rotation.
     Coulomb,
+    /// Mindlin's spring of a Hertz contact, k_t = 8 G* √(R* ξ), with a
+    /// dashpot from the restitution, capped at μ|F_n|, its force rescaled
+    /// as the contact unloads (LAMMPS `mindlin_rescale/force`;
+    /// `engine::contact::MindlinTangential`), with rotation. Under
+    /// `contact.normal = "hertz"` only.
+    Mindlin,
 }
 
 /// Contact sub-models of the scene.
@@ -534,7 +540,7 @@ pub enum Tangential {
 pub struct ContactModel {
     /// Normal law: "hooke" (default) or "hertz" (set by `[materials]`).
     pub normal: Normal,
-    /// "paper" (default), "none" or "coulomb".
+    /// "paper" (default), "none", "coulomb" or (Hertz) "mindlin".
     pub tangential: Tangential,
     /// Clamp the normal force at F_n ≥ 0 (no attraction at the end of a damped
     /// contact). Default false (the paper's linear dashpot).

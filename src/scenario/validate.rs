@@ -408,10 +408,10 @@ pub fn validate(p: &Params) -> Vec<Invalid> {
     }
     if hertz {
         check(
-            p.contact.tangential == Tangential::None,
+            matches!(p.contact.tangential, Tangential::None | Tangential::Mindlin),
             "contact.tangential",
             format!("{:?}", p.contact.tangential).to_lowercase(),
-            "must be \"none\" under contact.normal = \"hertz\" (the Mindlin tangential law is not built yet; \"coulomb\" and \"paper\" take a linear k_t)",
+            "must be \"mindlin\" or \"none\" under contact.normal = \"hertz\" (\"coulomb\" and \"paper\" take a linear k_t)",
         );
         check(
             p.profile == Profile::Default,
@@ -420,6 +420,12 @@ pub fn validate(p: &Params) -> Vec<Invalid> {
             "must be \"hooke\" under profile = \"study-code\" (the study's linear law)",
         );
     }
+    check(
+        hertz || p.contact.tangential != Tangential::Mindlin,
+        "contact.tangential",
+        "\"mindlin\"".into(),
+        "needs contact.normal = \"hertz\" (Mindlin's k_t = 8 G* sqrt(R* xi) comes from the materials' E and nu; the linear law's history spring is \"coulomb\")",
+    );
     for (k, b) in p.bodies.iter().enumerate() {
         check(
             pos(b.diameter),

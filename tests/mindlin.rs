@@ -1,0 +1,449 @@
+#![allow(clippy::field_reassign_with_default)]
+//! Mindlin's tangential spring on the Hertz law, against closed forms
+//! computed here from E, ν, R, m, μ and g (not from the engine's own): a
+//! sphere sliding on the floor rolls at 5/7 of its speed after
+//! 2 v₀ / (7 μ g); a resting sphere nudged below the Coulomb cap rocks at
+//! √(3.5 k_t / m) with k_t = 8 G* √(R ξ); the unloading rule never makes
+//! energy; a frictional bed closes its energy book; and the scenario
+//! errors of the style.
+
+mod common;
+
+use cannonball::engine::V3;
+use cannonball::engine::contact::{
+    Hertz, MindlinTangential, Normal as _, PairCoef, contact_parts_then, hertz_pair, mindlin_energy,
+};
+use cannonball::scenario::Params;
+use cannonball::scenario::params::{MaterialSpec, Normal, Scheme, Tangential};
+use common::*;
+
+const GLASS: MaterialSpec = MaterialSpec {
+    youngs_modulus: 5e7,
+    poisson_ratio: 0.22,
+    restitution: 0.5,
+    friction: 0.3,
+};
+const G: f64 = 9.81;
+const D: f64 = 0.005;
+
+/// A scene under Hertz–Mindlin, every body of material `m`.
+fn mindlin(mut p: Params, m: MaterialSpec) -> Params {
+    p.contact.normal = Normal::Hertz;
+    p.contact.tangential = Tangential::Mindlin;
+    p.materials.insert("glass".into(), m);
+    p.bed.material = Some("glass".into());
+    p.container.material = Some("glass".into());
+    p.ball.material = Some("glass".into());
+    p
+}
+
+/// A 5 mm glass bead of density 2500 on a glass floor (no side walls),
+/// under gravity.
+fn on_the_floor(m: MaterialSpec, scheme: Scheme, dt: f64) -> Params {
+    let mut p = mindlin(bare(), m);
+    p.gravity.vector = [0.0, 0.0, -G];
+    p.container.floor = true;
+    p.integrator.scheme = scheme;
+    p.integrator.dt = dt;
+    p
+}
+
+fn bead_mass() -> f64 {
+    2500.0 * std::f64::consts::PI / 6.0 * D * D * D
+}
+
+/// E* and G* of a sphere of material `m` on a plane of the same material:
+/// E / (2 (1 − ν²)) and G / (2 (2 − ν)), G = E / (2 (1 + ν)).
+fn reduced(m: &MaterialSpec) -> (f64, f64) {
+    let nu = m.poisson_ratio;
+    let g = m.youngs_modulus / (2.0 * (1.0 + nu));
+    (
+        m.youngs_modulus / (2.0 * (1.0 - nu * nu)),
+        g / (2.0 * (2.0 - nu)),
+    )
+}
+
+/// The overlap at which the floor carries the bead's weight:
+/// (4/3) E* √R ξ^{3/2} = m g.
+fn static_overlap(m: &MaterialSpec) -> f64 {
+    let (e_star, _) = reduced(m);
+    let k = 4.0 / 3.0 * e_star * (0.5 * D).sqrt();
+    (bead_mass() * G / k).powf(2.0 / 3.0)
+}
+
+/// The bead resting on the floor at its static overlap, moving along x at
+/// `v0` without spin; stepped `steps` steps, `each` called after every step
+/// with the time, x velocity and the spin about y.
+fn slide(p: &Params, v0: f64, steps: usize, mut each: impl FnMut(f64, f64, f64)) {
+    let xi = static_overlap(&p.materials["glass"]);
+    let z = 0.5 * D - xi;
+    let mut w = world(p, &[bead(0, [0.0, 0.0, z], [v0, 0.0, 0.0], D, bead_mass())]);
+    for k in 1..=steps {
+        w.step();
+        each(k as f64 * p.integrator.dt, w.beads.v[0].x, w.beads.w[0].y);
+    }
+}
+
+#[test]
+fn a_sphere_sliding_on_the_floor_rolls_at_five_sevenths_of_its_speed() {
+    // Friction μ m g decelerates it and spins it up, ω r = (5/2) μ g t,
+    // until v = ω r at t* = 2 v₀ / (7 μ g), v = 5/7 v₀ (its angular
+    // momentum about the contact point kept); then it rolls on.
+    let v0 = 0.5;
+    let t_star = 2.0 * v0 / (7.0 * GLASS.friction * G);
+    for scheme in schemes() {
+        let p = on_the_floor(GLASS, scheme, 1e-5);
+        let steps = (2.0 * t_star / p.integrator.dt) as usize;
+        let r = 0.5 * D;
+        let mut rolled_at = None;
+        let mut last = (0.0, 0.0);
+        slide(&p, v0, steps, |t, v, w| {
+            // Rolling: the contact point at rest (ω_y r = v_x).
+            if rolled_at.is_none() && (v - w * r).abs() < 1e-3 * v0 {
+                rolled_at = Some(t);
+            }
+            // Halfway through the slide: v = v₀ − μ g t.
+            if (t - 0.5 * t_star).abs() < 0.5 * p.integrator.dt {
+                let want = v0 - GLASS.friction * G * t;
+                assert!(
+                    rel(v, want) < 2e-3,
+                    "{scheme:?}: v {v} at t {t}, want {want}"
+                );
+            }
+            last = (v, w);
+        });
+        let t = rolled_at.expect("it must roll");
+        let (v, w) = last;
+        println!(
+            "{scheme:?}: rolls at t {t:.5} s (closed form {t_star:.5}), v {v:.6} (5/7 v0 = {:.6}), ω r {:.6}",
+            5.0 / 7.0 * v0,
+            w * r
+        );
+        assert!(
+            rel(t, t_star) < 0.02,
+            "{scheme:?}: rolled at {t}, want {t_star}"
+        );
+        assert!(rel(v, 5.0 / 7.0 * v0) < 2e-3, "{scheme:?}: v {v}");
+        assert!(
+            rel(w * r, 5.0 / 7.0 * v0) < 2e-3,
+            "{scheme:?}: ω r {}",
+            w * r
+        );
+    }
+}
+
+#[test]
+fn a_resting_sphere_nudged_below_the_cap_rocks_at_mindlins_tangential_frequency() {
+    // Below the cap the contact sticks: a tangential spring k_t = 8 G*
+    // √(R ξ) against the bead's translation and spin together, one mode of
+    // ω_t = √(k_t (1/m + R²/I)) = √(3.5 k_t / m), and the rolling mode: from
+    // v₀ without spin, v(t) = 5/7 v₀ + 2/7 v₀ cos ω_t t. Elastic (e = 1),
+    // so the mode keeps its amplitude.
+    let m = MaterialSpec {
+        restitution: 1.0,
+        ..GLASS
+    };
+    let (_, g_star) = reduced(&m);
+    let kt = 8.0 * g_star * (0.5 * D * static_overlap(&m)).sqrt();
+    let omega = (3.5 * kt / bead_mass()).sqrt();
+    // The spring's largest force 2/7 m v₀ ω_t: a tenth of the cap.
+    let v0 = 0.1 * m.friction * G * 3.5 / omega;
+    let period = 2.0 * std::f64::consts::PI / omega;
+    for scheme in schemes() {
+        let p = on_the_floor(m, scheme, period / 200.0);
+        let mut crossings = Vec::new();
+        let mut prev: Option<(f64, f64)> = None;
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        slide(&p, v0, 2000, |t, v, _| {
+            let u = v - 5.0 / 7.0 * v0;
+            if let Some((t0, u0)) = prev
+                && u0 > 0.0
+                && u <= 0.0
+            {
+                crossings.push(t0 + (t - t0) * u0 / (u0 - u));
+            }
+            prev = Some((t, u));
+            lo = lo.min(u);
+            hi = hi.max(u);
+        });
+        let n = crossings.len() - 1;
+        let measured = (crossings[n] - crossings[0]) / n as f64;
+        println!(
+            "{scheme:?}: period {measured:.6e} s over {n} (closed form {period:.6e}), swing {lo:.3e}..{hi:.3e} (2/7 v0 = {:.3e})",
+            2.0 / 7.0 * v0
+        );
+        assert!(n >= 8, "{scheme:?}: {n} periods");
+        assert!(
+            rel(measured, period) < 0.005,
+            "{scheme:?}: period {measured}, want {period}"
+        );
+        let swing = 0.5 * (hi - lo);
+        assert!(
+            rel(swing, 2.0 / 7.0 * v0) < 0.02,
+            "{scheme:?}: swing {swing}"
+        );
+    }
+}
+
+/// One glass–glass contact of reduced radius R and mass m*, its spring
+/// loaded by a slow slide at fixed overlap ξ₀, then unloaded to ξ₀/100,
+/// loaded again to 2 ξ₀ and unloaded to ξ₀/10⁴, with no tangential
+/// motion: unloading scales the force with the contact radius a = √(R ξ),
+/// F = F₀ √(ξ/ξ₀) (the rule's steps telescope), reloading holds it, and
+/// where μ F_n ∝ ξ^{3/2} falls below it the cap holds it at μ F_n; the
+/// spring's energy |F|² / (2 k_t) never grows and the step's dissipated
+/// power is never negative.
+#[test]
+fn the_mindlin_spring_never_makes_energy_as_the_overlap_changes() {
+    let pair = hertz_pair(&GLASS, &GLASS, false);
+    let (r_eff, m_eff) = (0.25 * D, 0.5 * bead_mass());
+    let c: PairCoef = Hertz::of_contact(&pair, r_eff, m_eff);
+    let dt = 1e-6;
+    let n = V3::new(0.0, 0.0, 1.0);
+    let mut shear = V3::zeros();
+    let step = |xi: f64, then: f64, vt: f64, shear: &mut V3| {
+        let vc = V3::new(vt, 0.0, 0.0);
+        contact_parts_then::<Hertz, MindlinTangential, false, false>(
+            &c, xi, then, &n, &vc, shear, dt,
+        )
+    };
+    let xi0 = 1e-5;
+    for _ in 0..100 {
+        step(xi0, xi0, 1e-4, &mut shear);
+    }
+    let f0 = shear.norm();
+    // k_t = 8 G* √(R ξ) stepped 100 times by v_t dt; the cap μ F_n stays
+    // above F₀ √(ξ/ξ₀) down to ξ₀/100.
+    let (_, g_star) = reduced(&GLASS);
+    let kt = 8.0 * g_star * (r_eff * xi0).sqrt();
+    assert!(
+        rel(f0, kt * 100.0 * 1e-4 * dt) < 1e-12,
+        "{f0} against {}",
+        kt * 1e-8
+    );
+    let cap = |xi: f64| GLASS.friction * Hertz::elastic(&c, xi);
+    assert!(0.1 * f0 < cap(0.01 * xi0));
+    let unload = (0..=100).map(|k| xi0 * 0.01f64.powf(k as f64 / 100.0));
+    let reload = (1..=100).map(|k| xi0 * 0.01 * 200f64.powf(k as f64 / 100.0));
+    let last = (1..=100).map(|k| 2.0 * xi0 * 5e-5f64.powf(k as f64 / 100.0));
+    let (mut then, mut u_then) = (xi0, mindlin_energy(&c, xi0, &shear));
+    let mut capped = 0;
+    for (k, xi) in unload.chain(reload).chain(last).enumerate() {
+        let f_then = shear.norm();
+        let out = step(xi, then, 0.0, &mut shear);
+        let f = shear.norm();
+        let u = mindlin_energy(&c, xi, &shear);
+        assert!(
+            u <= u_then * (1.0 + 1e-12),
+            "step {k}: the energy grew, {u_then} -> {u}"
+        );
+        assert!(
+            out.tangential_power >= -1e-9 * u_then / dt,
+            "step {k}: {}",
+            out.tangential_power
+        );
+        assert!(rel(out.force.x, -f) < 1e-12);
+        let want = match k {
+            // F₀ √(ξ/ξ₀) down to ξ₀/100, then held at F₀/10.
+            0..=100 => f0 * (xi / xi0).sqrt(),
+            101..=200 => 0.1 * f0,
+            // Unloading again: scaled by √(ξ/ξ_then), or the cap.
+            _ => (f_then * (xi / then).sqrt()).min(cap(xi)),
+        };
+        capped += (k > 200 && want == cap(xi)) as usize;
+        assert!(rel(f, want) < 1e-12, "step {k}: F {f} against {want}");
+        (then, u_then) = (xi, u);
+    }
+    println!(
+        "F0 {f0:.4e} N; capped at the last {capped} steps, F {:.4e} N",
+        shear.norm()
+    );
+    assert!(capped > 10, "the cap never held it: {capped}");
+}
+
+/// 64 glass beads with friction dropped into a glass box: the springs'
+/// and dashpots' book closes (residual under 1e-3 of the energy in play),
+/// friction dissipates beside the dashpots, and nothing is made.
+#[test]
+fn a_frictional_hertz_mindlin_bed_closes_its_energy_book() {
+    let mut p = mindlin(Params::default(), GLASS);
+    p.container.side = 0.04;
+    p.bed.count = 64;
+    p.bed.d_lo = 0.004;
+    p.bed.d_hi = 0.006;
+    p.bed.mass_rule = cannonball::scenario::params::MassRule::Density;
+    p.bed.density = 2500.0;
+    p.ball.enabled = false;
+    p.settle.enabled = false;
+    p.integrator.scheme = Scheme::Verlet;
+    p.integrator.dt = 2e-6;
+    p.stop.min_time = 0.1;
+    p.stop.max_time = 0.1;
+    let mut c = cannonball::engine::run::Collect::default();
+    let (o, _, _) = cannonball::engine::simulate(&p, None, &mut c).unwrap();
+    let shot = o.shot.unwrap();
+    let e = shot.energy;
+    let last = c.samples.last().unwrap().obs;
+    println!(
+        "{:?} {e:?}, {} contacts at the end",
+        shot.reason, last.contacts
+    );
+    use cannonball::engine::StopReason;
+    assert!(
+        matches!(shot.reason, StopReason::TimeLimit | StopReason::Settled),
+        "{:?}",
+        shot.reason
+    );
+    assert!(last.contacts > 50, "{} contacts", last.contacts);
+    assert!(e.dashpot_j > 0.05 * e.available_j, "{e:?}");
+    assert!(e.friction_j > 0.05 * e.available_j, "friction booked {e:?}");
+    assert!(e.max_residual_ratio < 1e-3, "{e:?}");
+    assert!(e.max_gain_ratio < 1e-9, "{e:?}");
+}
+
+/// A glass bed above the serial threshold (1500 beads: the parallel region,
+/// its chunks and the spatial renumbering all run) with Mindlin's spring,
+/// settled and shot: every sample bit-identical on 1, 2 and 3 threads.
+#[test]
+fn hertz_mindlin_runs_are_bit_identical_at_one_two_and_three_threads() {
+    let mut p = mindlin(Params::default(), GLASS);
+    p.seed = 4;
+    p.bed.count = 1500;
+    p.container.side = 0.2;
+    p.bed.d_lo = 0.008;
+    p.bed.d_hi = 0.012;
+    p.bed.mass_rule = cannonball::scenario::params::MassRule::Density;
+    p.bed.density = 2500.0;
+    p.ball.diameter = 0.05;
+    p.ball.mass = 0.5;
+    p.ball.speed = 5.0;
+    p.integrator.scheme = Scheme::Verlet;
+    p.settle.min_time = 0.1;
+    p.settle.max_time = 0.1;
+    p.stop.min_time = 0.03;
+    p.stop.max_time = 0.03;
+    let a = series(&p, 1);
+    assert!(a.iter().any(|s| s.obs.contacts > 1000), "too few contacts");
+    assert!(a.iter().any(|s| s.obs.ball.is_some_and(|b| b.speed > 0.0)));
+    assert_eq!(a, series(&p, 2));
+    assert_eq!(a, series(&p, 3));
+}
+
+fn load_err(text: &str, sets: &[&str]) -> String {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    match cannonball::scenario::load_str(text, std::path::Path::new("s.toml"), &sets) {
+        Ok(_) => panic!("loaded:\n{text}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn mindlin_is_the_hertz_laws_and_its_errors_name_the_line() {
+    let hertz = "[bed]\ncount = 10\nmaterial = \"glass\"\n[box]\nmaterial = \"glass\"\n[ball]\nenabled = false\n[contact]\nnormal = \"hertz\"\ntangential = \"mindlin\"\n[materials.glass]\nyoungs_modulus = 5e7\npoisson_ratio = 0.22\nrestitution = 0.8\nfriction = 0.4\n";
+    let s = cannonball::scenario::load_str(hertz, std::path::Path::new("s.toml"), &[]).unwrap();
+    let m = cannonball::engine::world::Model::from_params(&s.params);
+    // 8 G* by hand: G = E / (2 (1 + ν)), G* = G / (2 (2 − ν)).
+    let g_star = 5e7 / (2.0 * 1.22) / (2.0 * 1.78);
+    assert!(
+        rel(m.bead_bead.kt, 8.0 * g_star) < 1e-12,
+        "{}",
+        m.bead_bead.kt
+    );
+    assert!(rel(m.bead_bead.mu, 0.4) < 1e-12);
+    // Under the linear law: refused, with its line.
+    let e = load_err("[contact]\ntangential = \"mindlin\"\n", &[]);
+    assert!(
+        e.contains("s.toml:2:") && e.contains("contact.tangential"),
+        "{e}"
+    );
+    assert!(e.contains("needs contact.normal = \"hertz\""), "{e}");
+    // The linear law's springs under Hertz: refused, naming what is.
+    let e = load_err(hertz, &["contact.tangential=coulomb"]);
+    assert!(
+        e.contains("contact.tangential") && e.contains("\"mindlin\" or \"none\""),
+        "{e}"
+    );
+}
+
+/// The rocking bead of the test above, elastic, under velocity Verlet at
+/// `omega_dt` of its tangential mode's ω_t (the static one), for 20 000
+/// steps: the scene, and how its run ended.
+fn rocking(omega_dt: f64) -> (Params, cannonball::engine::StopReason) {
+    let m = MaterialSpec {
+        restitution: 1.0,
+        ..GLASS
+    };
+    let (_, g_star) = reduced(&m);
+    let xi = static_overlap(&m);
+    let kt = 8.0 * g_star * (0.5 * D * xi).sqrt();
+    let omega = (3.5 * kt / bead_mass()).sqrt();
+    let v0 = 0.1 * m.friction * G * 3.5 / omega;
+    let mut p = on_the_floor(m, Scheme::Verlet, omega_dt / omega);
+    p.bodies = vec![bead_spec(
+        [0.0, 0.0, 0.5 * D - xi],
+        [v0, 0.0, 0.0],
+        D,
+        bead_mass(),
+    )];
+    p.output.sample_every = 100.0 * p.integrator.dt;
+    p.stop.max_time = 20_000.0 * p.integrator.dt;
+    p.stop.min_time = p.stop.max_time;
+    p.stop.ke_threshold = 0.0;
+    p.stop.delta_threshold = 0.0;
+    let mut c = cannonball::engine::run::Collect::default();
+    let (o, _, _) = cannonball::engine::simulate(&p, None, &mut c).unwrap();
+    (p, o.shot.unwrap().reason)
+}
+
+/// Mindlin's tangential mode is √3 times as fast as the normal one
+/// (3.5 k_t / m against dF_n/dξ / m, k_t / (dF_n/dξ) = 4 G*/E* = 0.88 for
+/// glass), so it sets the time step: the rocking bead runs at ω_t·dt = 1.9
+/// and blows up at 2.1 (velocity Verlet's limit is 2), where its normal
+/// mode's ω_n·dt is 1.2, far inside it. The preflight (which takes each
+/// mode at the largest overlap of the scene's fastest impact, and the
+/// dense-packing factor) flags a dt at 0.9 of its normal mode's limit for
+/// the tangential mode alone, and passes its own stable dt.
+#[test]
+fn mindlins_tangential_mode_sets_the_step_and_the_preflight_says_so() {
+    use cannonball::engine::StopReason;
+    use cannonball::engine::preflight::{Verdict, preflight};
+    let m = GLASS;
+    let (e_star, g_star) = reduced(&m);
+    let xi = static_overlap(&m);
+    let w_n = (2.0 * e_star * (0.5 * D * xi).sqrt() / bead_mass()).sqrt();
+    let w_t = (3.5 * 8.0 * g_star * (0.5 * D * xi).sqrt() / bead_mass()).sqrt();
+    assert!(rel(w_t / w_n, (3.5 * 4.0 * g_star / e_star).sqrt()) < 1e-12);
+    assert_eq!(rocking(1.9).1, StopReason::TimeLimit);
+    let (mut p, r) = rocking(2.1);
+    assert_eq!(r, StopReason::Unstable);
+    assert!(2.1 * w_n / w_t < 1.25, "ω_t / ω_n = {}", w_t / w_n);
+    let f = preflight(&p, None, (1e6, "test"));
+    let fastest = f.rows.iter().map(|r| r.omega0).fold(0.0, f64::max);
+    p.integrator.dt = 0.9 * 2.0 / (f.dense_factor * fastest);
+    let f = preflight(&p, None, (1e6, "test"));
+    println!("{f}");
+    assert_eq!(f.verdict, Verdict::Unstable, "{f}");
+    for r in &f.rows {
+        let w = r.tangential_omega0.unwrap();
+        assert!(
+            rel(w / r.omega0, w_t / w_n) < 1e-9,
+            "{}: {w} / {}",
+            r.pair,
+            r.omega0
+        );
+        assert!(r.omega_dt < 0.91 * 2.0, "{}", r.pair);
+    }
+    let unstable: Vec<_> = f
+        .findings
+        .iter()
+        .filter(|x| x.verdict == Verdict::Unstable)
+        .collect();
+    assert!(!unstable.is_empty());
+    assert!(
+        unstable.iter().all(|x| x.text.contains("tangential mode")),
+        "{f}"
+    );
+    p.integrator.dt = f.stable_dt.unwrap();
+    let f = preflight(&p, None, (1e6, "test"));
+    assert!(f.verdict < Verdict::Unstable, "{f}");
+}
