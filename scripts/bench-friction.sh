@@ -3,13 +3,16 @@
 # frictional bed" table): LAMMPS gran/hooke/history and cannonball binaries,
 # alternated, one thread each, on the beds of shared/bench/lammps-friction.
 #
-#   scripts/bench-friction.sh shot|settle|hertz ROUNDS STEPS BINARY...
+#   scripts/bench-friction.sh shot|settle|hertz|mindlin ROUNDS STEPS BINARY...
 #
 #   e.g. scripts/bench-friction.sh shot 3 3000 target/release/cannonball /tmp/cb-old
 #
 # `hertz` is the shot under frictionless Hertz with the Tsuji dashpot
 # (scripts/bench-hertz.toml) against LAMMPS `pair granular hertz/material`
 # on the same bed, and the binaries' frictionless Hooke shot beside it.
+# `mindlin` is that shot with Mindlin's spring at mu = 0.5 against LAMMPS
+# `tangential mindlin_rescale/force`, and the binaries' Hooke shot with
+# Coulomb friction (uehara.toml's own, the `shot` bench) beside it.
 #
 # Needs `lmp` (Debian's lammps package) and python3. BENCH_DIR points at
 # the LAMMPS decks (default ../shared/bench/lammps-friction beside the
@@ -30,10 +33,15 @@ chmod -R u+w "$W"
 T=$(python3 -c "print($STEPS * 1e-5)")
 SCEN=$ROOT/scenarios/uehara.toml
 EXTRA=()
+OWN=()
 case $WHAT in
-  hertz) DECK=in.impact-hertz; DATA=settled.data; SCEN=$ROOT/scripts/bench-hertz.toml
-        # The deck of the shot with every contact Hertz, frictionless.
-        G="granular hertz/material \${E} \${e} \${nu} tangential linear_nohistory 0.0 0.0 damping tsuji"
+  hertz|mindlin) DECK=in.impact-hertz; DATA=settled.data; SCEN=$ROOT/scripts/bench-hertz.toml
+        # The deck of the shot with every contact Hertz, frictionless, or
+        # with Mindlin's spring at mu = 0.5 (its dashpot x_gamma_t = 0.936
+        # of the normal one: ours, sqrt(4 G*/E*) for glass at nu = 0.22).
+        TANG="linear_nohistory 0.0 0.0"
+        if [ "$WHAT" = mindlin ]; then TANG="mindlin_rescale/force NULL 0.9360 0.5"; fi
+        G="granular hertz/material \${E} \${e} \${nu} tangential $TANG damping tsuji"
         sed -e 's/^include model.lmp/include model-hertz.lmp/' \
             -e "s#^\(fix wc[xyz]  ball wall/gran\) hooke/history [^xyz]*\([xyz]plane\)#\1 $G \2#" \
             "$W/in.impact" > "$W/in.impact-hertz"
@@ -42,7 +50,7 @@ variable E  equal 5.0e7
 variable e  equal 0.5
 variable nu equal 0.22
 pair_style  granular
-pair_coeff  * * hertz/material \${E} \${e} \${nu} tangential linear_nohistory 0.0 0.0 damping tsuji
+pair_coeff  * * hertz/material \${E} \${e} \${nu} tangential $TANG damping tsuji
 group beads type 1
 fix wbx  beads wall/gran $G xplane 0.0 \${L}
 fix wby  beads wall/gran $G yplane 0.0 \${L}
@@ -50,7 +58,11 @@ fix wbz  beads wall/gran $G zplane 0.0 NULL
 EOF
         ARGS=(--set bed.file="$W/settled20k.xyz" --set settle.enabled=false
               --set stop.min_time="$T" --set stop.max_time="$T")
-        EXTRA=(--set 'contact.tangential="none"') ;;
+        EXTRA=(--set 'contact.tangential="none"')
+        if [ "$WHAT" = mindlin ]; then
+            OWN=(--set 'contact.tangential="mindlin"' --set materials.glass.friction=0.5)
+            EXTRA=(--set 'contact.tangential="coulomb"')
+        fi ;;
 
   shot) DECK=in.impact; DATA=settled.data
         ARGS=(--set bed.file="$W/settled20k.xyz" --set settle.enabled=false
@@ -59,7 +71,7 @@ EOF
         ARGS=(--set bed.file="$W/generated20k.xyz"
               --set settle.min_time="$(python3 -c "print($T / 2)")" --set settle.max_time="$T"
               --set stop.min_time=1e-5 --set stop.max_time=1e-5) ;;
-  *) echo "shot, settle or hertz, not $WHAT" >&2; exit 2 ;;
+  *) echo "shot, settle, hertz or mindlin, not $WHAT" >&2; exit 2 ;;
 esac
 echo "$WHAT, $STEPS steps; $(nproc) CPUs; load $(cut -d' ' -f1-3 /proc/loadavg)"
 for r in $(seq "$ROUNDS"); do
@@ -73,10 +85,10 @@ print("round lammps %.3e" % (int(m[2]) * int(m[1]) / float(m[0])))
 PY
   for b in "$@"; do
     rm -rf "$W/run"
-    "$b" run "$SCEN" -j 1 --out "$W/run" "${ARGS[@]}" >/dev/null 2>&1 || true
+    "$b" run "$SCEN" -j 1 --out "$W/run" "${ARGS[@]}" ${OWN[@]+"${OWN[@]}"} >/dev/null 2>&1 || true
     python3 -c "import json,sys; print('round', sys.argv[2], '%.3e' % json.load(open(sys.argv[1]))['particle_steps_per_second'])" \
       "$W/run/meta.json" "$b"
-    if [ "$WHAT" = hertz ]; then
+    if [ "$WHAT" = hertz ] || [ "$WHAT" = mindlin ]; then
       rm -rf "$W/run"
       "$b" run "$ROOT/scenarios/uehara.toml" -j 1 --out "$W/run" "${ARGS[@]}" "${EXTRA[@]}" >/dev/null 2>&1 || true
       python3 -c "import json,sys; print('round', sys.argv[2], 'hooke', '%.3e' % json.load(open(sys.argv[1]))['particle_steps_per_second'])" \
