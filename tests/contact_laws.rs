@@ -12,7 +12,13 @@ use cannonball::engine::contact::{
 use cannonball::scenario::params::PairParams;
 
 fn coef(kn: f64, kt: f64, gamma: f64, mu: f64) -> PairCoef {
-    PairCoef { kn, kt, gamma, mu }
+    PairCoef {
+        kn,
+        kt,
+        gamma,
+        mu,
+        mu_r: 0.0,
+    }
 }
 
 fn close(a: f64, b: f64, tol: f64) -> bool {

@@ -20,6 +20,7 @@ const GLASS: MaterialSpec = MaterialSpec {
     poisson_ratio: 0.22,
     restitution: 1.0,
     friction: 0.0,
+    rolling_friction: 0.0,
 };
 
 /// A scene under the Hertz law, every body of material `m`.

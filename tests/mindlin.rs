@@ -22,6 +22,7 @@ const GLASS: MaterialSpec = MaterialSpec {
     poisson_ratio: 0.22,
     restitution: 0.5,
     friction: 0.3,
+    rolling_friction: 0.0,
 };
 const G: f64 = 9.81;
 const D: f64 = 0.005;
@@ -204,7 +205,15 @@ fn the_mindlin_spring_never_makes_energy_as_the_overlap_changes() {
     let step = |xi: f64, then: f64, vt: f64, shear: &mut V3| {
         let vc = V3::new(vt, 0.0, 0.0);
         contact_parts_then::<Hertz, MindlinTangential, false, false>(
-            &c, xi, then, &n, &vc, shear, dt,
+            &c,
+            xi,
+            then,
+            &n,
+            &vc,
+            shear,
+            dt,
+            &V3::zeros(),
+            r_eff,
         )
     };
     let xi0 = 1e-5;
@@ -303,30 +312,43 @@ fn a_frictional_hertz_mindlin_bed_closes_its_energy_book() {
 
 /// A glass bed above the serial threshold (1500 beads: the parallel region,
 /// its chunks and the spatial renumbering all run) with Mindlin's spring,
-/// settled and shot: every sample bit-identical on 1, 2 and 3 threads.
+/// and with the rolling couple beside it, settled and shot: every sample
+/// bit-identical on 1, 2 and 3 threads.
 #[test]
 fn hertz_mindlin_runs_are_bit_identical_at_one_two_and_three_threads() {
-    let mut p = mindlin(Params::default(), GLASS);
-    p.seed = 4;
-    p.bed.count = 1500;
-    p.container.side = 0.2;
-    p.bed.d_lo = 0.008;
-    p.bed.d_hi = 0.012;
-    p.bed.mass_rule = cannonball::scenario::params::MassRule::Density;
-    p.bed.density = 2500.0;
-    p.ball.diameter = 0.05;
-    p.ball.mass = 0.5;
-    p.ball.speed = 5.0;
-    p.integrator.scheme = Scheme::Verlet;
-    p.settle.min_time = 0.1;
-    p.settle.max_time = 0.1;
-    p.stop.min_time = 0.03;
-    p.stop.max_time = 0.03;
-    let a = series(&p, 1);
-    assert!(a.iter().any(|s| s.obs.contacts > 1000), "too few contacts");
-    assert!(a.iter().any(|s| s.obs.ball.is_some_and(|b| b.speed > 0.0)));
-    assert_eq!(a, series(&p, 2));
-    assert_eq!(a, series(&p, 3));
+    for rolling in [
+        cannonball::scenario::params::Rolling::None,
+        cannonball::scenario::params::Rolling::Cdt,
+    ] {
+        let mut p = mindlin(
+            Params::default(),
+            MaterialSpec {
+                rolling_friction: 0.1,
+                ..GLASS
+            },
+        );
+        p.contact.rolling = rolling;
+        p.seed = 4;
+        p.bed.count = 1500;
+        p.container.side = 0.2;
+        p.bed.d_lo = 0.008;
+        p.bed.d_hi = 0.012;
+        p.bed.mass_rule = cannonball::scenario::params::MassRule::Density;
+        p.bed.density = 2500.0;
+        p.ball.diameter = 0.05;
+        p.ball.mass = 0.5;
+        p.ball.speed = 5.0;
+        p.integrator.scheme = Scheme::Verlet;
+        p.settle.min_time = 0.1;
+        p.settle.max_time = 0.1;
+        p.stop.min_time = 0.03;
+        p.stop.max_time = 0.03;
+        let a = series(&p, 1);
+        assert!(a.iter().any(|s| s.obs.contacts > 1000), "too few contacts");
+        assert!(a.iter().any(|s| s.obs.ball.is_some_and(|b| b.speed > 0.0)));
+        assert_eq!(a, series(&p, 2), "{rolling:?}");
+        assert_eq!(a, series(&p, 3), "{rolling:?}");
+    }
 }
 
 fn load_err(text: &str, sets: &[&str]) -> String {
@@ -361,6 +383,32 @@ fn mindlin_is_the_hertz_laws_and_its_errors_name_the_line() {
     let e = load_err(hertz, &["contact.tangential=coulomb"]);
     assert!(
         e.contains("contact.tangential") && e.contains("\"mindlin\" or \"none\""),
+        "{e}"
+    );
+    // The rolling couple: with Mindlin's spring, its μ_r the materials'.
+    let rolled = format!("{hertz}rolling_friction = 0.05\n").replace(
+        "tangential = \"mindlin\"\n",
+        "tangential = \"mindlin\"\nrolling = \"cdt\"\n",
+    );
+    let s = cannonball::scenario::load_str(&rolled, std::path::Path::new("s.toml"), &[]).unwrap();
+    let m = cannonball::engine::world::Model::from_params(&s.params);
+    assert_eq!(m.bead_bead.mu_r, 0.05);
+    let e = load_err(&rolled, &["contact.tangential=none"]);
+    assert!(
+        e.contains("contact.rolling") && e.contains("mindlin"),
+        "{e}"
+    );
+    let e = load_err(
+        "[contact]\ntangential = \"coulomb\"\nrolling = \"cdt\"\n",
+        &[],
+    );
+    assert!(
+        e.contains("s.toml:3:") && e.contains("contact.rolling"),
+        "{e}"
+    );
+    let e = load_err(&rolled.replace("0.05", "-1"), &[]);
+    assert!(
+        e.contains("s.toml:17:") && e.contains("rolling_friction"),
         "{e}"
     );
 }
@@ -446,4 +494,136 @@ fn mindlins_tangential_mode_sets_the_step_and_the_preflight_says_so() {
     p.integrator.dt = f.stable_dt.unwrap();
     let f = preflight(&p, None, (1e6, "test"));
     assert!(f.verdict < Verdict::Unstable, "{f}");
+}
+
+/// A bead rolling on the floor at v₀ (ω r = v₀) under the constant
+/// directional torque μ_r R |F_n| (R* = R at a plane): m a = F_f and
+/// I α = −R F_f − μ_r R m g give a = −(5/7) μ_r g, so it stops after
+/// t_s = 7 v₀ / (5 μ_r g) and stays stopped. Without the rolling law (or
+/// at μ_r = 0) it rolls on at v₀.
+#[test]
+fn a_rolling_sphere_under_the_constant_torque_stops_at_its_closed_form_time() {
+    use cannonball::scenario::params::Rolling;
+    let (v0, mu_r) = (0.1, 0.1);
+    let t_s = 7.0 * v0 / (5.0 * mu_r * G);
+    let m = MaterialSpec {
+        rolling_friction: mu_r,
+        ..GLASS
+    };
+    for scheme in schemes() {
+        for rolling in [Rolling::Cdt, Rolling::None] {
+            let mut p = on_the_floor(m, scheme, 1e-5);
+            p.contact.rolling = rolling;
+            let xi = static_overlap(&m);
+            let mut b = bead(0, [0.0, 0.0, 0.5 * D - xi], [v0, 0.0, 0.0], D, bead_mass());
+            b.omega = V3::new(0.0, v0 / (0.5 * D), 0.0);
+            let mut w = world(&p, &[b]);
+            let steps = (1.3 * t_s / p.integrator.dt) as usize;
+            let mut half = None;
+            for k in 1..=steps {
+                w.step();
+                let t = k as f64 * p.integrator.dt;
+                if half.is_none() && t >= 0.5 * t_s {
+                    half = Some(w.beads.v[0].x);
+                }
+            }
+            let (half, end) = (half.unwrap(), w.beads.v[0].x);
+            println!(
+                "{scheme:?} {rolling:?}: v {half:.6} at t_s/2, {end:.3e} at 1.3 t_s (v0 {v0})"
+            );
+            match rolling {
+                Rolling::Cdt => {
+                    assert!(rel(half, 0.5 * v0) < 0.01, "{scheme:?}: {half} at t_s/2");
+                    assert!(end.abs() < 1e-3 * v0, "{scheme:?}: still rolling at {end}");
+                    assert!(
+                        w.beads.w[0].norm() * 0.5 * D < 1e-3 * v0,
+                        "{scheme:?}: still spinning"
+                    );
+                }
+                Rolling::None => {
+                    assert!(
+                        rel(half, v0) < 1e-4 && rel(end, v0) < 1e-4,
+                        "{scheme:?}: {half}, {end}"
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// The rolling couple is internal: M on one body, −M on the other, whatever
+/// their radii (the kernels carry it in the slot of n × F_t, scaled by each
+/// body's own radius). Two beads of 4 and 6 mm, and a bead and the ball,
+/// meet head on spinning against each other, frictionless (μ = 0: the
+/// couple is the only torque): their spin angular momentum Σ I ω is kept to
+/// round-off while their relative spin falls.
+#[test]
+fn the_rolling_couple_is_equal_and_opposite_on_unequal_bodies() {
+    use cannonball::scenario::params::Rolling;
+    let m = MaterialSpec {
+        friction: 0.0,
+        rolling_friction: 0.2,
+        ..GLASS
+    };
+    let mut p = mindlin(bare(), m);
+    p.contact.rolling = Rolling::Cdt;
+    p.integrator.scheme = Scheme::Verlet;
+    p.integrator.dt = 1e-7;
+    let mass = |d: f64| 2500.0 * std::f64::consts::PI / 6.0 * d * d * d;
+    let (d1, d2) = (0.004, 0.006);
+    let spin = |w: &cannonball::engine::world::World| {
+        let mut l = V3::zeros();
+        for b in [&w.beads, &w.large] {
+            for i in 0..b.len() {
+                l += b.w[i] * (0.4 * b.mass[i] * b.radius[i] * b.radius[i]);
+            }
+        }
+        l
+    };
+    for with_ball in [false, true] {
+        let mut a = bead(0, [0.0, 0.0, 0.0], [0.5, 0.0, 0.0], d1, mass(d1));
+        a.omega = V3::new(80.0, 300.0, 0.0);
+        let mut b = bead(
+            1,
+            [0.5 * (d1 + d2) + 1e-6, 0.0, 0.0],
+            [-0.5, 0.0, 0.0],
+            d2,
+            mass(d2),
+        );
+        b.omega = V3::new(0.0, -100.0, 50.0);
+        if with_ball {
+            b.material = cannonball::scenario::params::Material::Ball;
+        }
+        let mut w = world(&p, &[a, b]);
+        let l0 = spin(&w);
+        let rel0 = w.beads.w[0]
+            - if with_ball {
+                w.large.w[0]
+            } else {
+                w.beads.w[1]
+            };
+        collide(&mut w, 1_000_000);
+        let l1 = spin(&w);
+        let rel1 = w.beads.w[0]
+            - if with_ball {
+                w.large.w[0]
+            } else {
+                w.beads.w[1]
+            };
+        println!(
+            "ball {with_ball}: Σ I ω {l0:?} -> {l1:?}; relative spin {:.3} -> {:.3}",
+            rel0.norm(),
+            rel1.norm()
+        );
+        assert!(
+            (l1 - l0).norm() < 1e-12 * l0.norm(),
+            "ball {with_ball}: {l0:?} -> {l1:?}"
+        );
+        assert!(
+            rel1.y.abs() < 0.99 * rel0.y.abs(),
+            "ball {with_ball}: the couple did nothing"
+        );
+        // The twist about the normal (x) is not rolling: untouched.
+        assert_eq!(rel1.x, rel0.x);
+    }
 }

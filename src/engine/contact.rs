@@ -14,6 +14,8 @@ pub struct PairCoef {
     pub kt: f64,
     pub gamma: f64,
     pub mu: f64,
+    /// Rolling friction μ_r (read by a rolling law only; [`Cdt`]).
+    pub mu_r: f64,
 }
 
 impl From<PairParams> for PairCoef {
@@ -23,6 +25,7 @@ impl From<PairParams> for PairCoef {
             kt: p.kt,
             gamma: p.gamma,
             mu: p.mu,
+            mu_r: 0.0,
         }
     }
 }
@@ -114,6 +117,7 @@ impl Normal for Hertz {
             kt: c.kt * sr,
             gamma: c.gamma * (k * m_eff).sqrt(),
             mu: c.mu,
+            mu_r: c.mu_r,
         }
     }
     #[inline(always)]
@@ -160,6 +164,7 @@ pub fn hertz_pair(a: &MaterialSpec, b: &MaterialSpec, clamp: bool) -> PairCoef {
         kt: 8.0 * reduced_shear_modulus(a, b),
         gamma: hertz_damping((a.restitution * b.restitution).sqrt(), clamp),
         mu: (a.friction * b.friction).sqrt(),
+        mu_r: (a.rolling_friction * b.rolling_friction).sqrt(),
     }
 }
 
@@ -339,6 +344,16 @@ pub trait Tangential: Send + Sync + 'static {
     /// The model reads the contact's overlap of the last step (`xi_then`);
     /// the kernels compute it only for such a model (others get ξ).
     const THEN: bool = false;
+    /// A rolling law rides with the model ([`Rolled`]): the kernels pass
+    /// the relative spin and add its couple ([`Tangential::rolling`]).
+    const ROLLING: bool = false;
+    /// The rolling couple on body i (−it on j) of a contact of reduced
+    /// radius `r_eff`, normal force `fn_mag`, normal `n` and relative spin
+    /// `w_rel` = ω_i − ω_j. Called only when [`Tangential::ROLLING`].
+    #[inline(always)]
+    fn rolling(_c: &PairCoef, _r_eff: f64, _fn_mag: f64, _n: &V3, _w_rel: &V3) -> V3 {
+        V3::zeros()
+    }
     /// Tangential force on body i, and the power it dissipates [W] (energy
     /// stored in a history spring is not dissipated). `vc` is the relative
     /// velocity of the contact points (i minus j), `vn` its normal
@@ -537,6 +552,66 @@ pub fn mindlin_energy(c: &PairCoef, xi: f64, f: &V3) -> f64 {
     }
 }
 
+/// A rolling-resistance law (`contact.rolling`), its own slot: chosen once
+/// and carried by the tangential law it rides with ([`Rolled`]), so that a
+/// scene without one compiles to the code it ran before.
+pub trait Rolling: Send + Sync + 'static {
+    /// The couple on body i (see [`Tangential::rolling`]).
+    fn couple(c: &PairCoef, r_eff: f64, fn_mag: f64, n: &V3, w_rel: &V3) -> V3;
+}
+
+/// The constant directional torque (CDT, LIGGGHTS's `rolling_friction
+/// cdt`): M_i = −μ_r R* |F_n| ω̂_r, ω_r the relative spin in the tangent
+/// plane (ω_i − ω_j less its twist about n). It does not depend on how fast
+/// the bodies roll, so a sphere rolling on a plane decelerates at
+/// (5/7) μ_r g and stops; at rest the couple flips with the spin's
+/// round-off sign step by step (the known chatter of the model, of
+/// amplitude μ_r R* |F_n| dt / I in spin), which an elastic–plastic
+/// spring (EPSD) would hold instead.
+pub struct Cdt;
+impl Rolling for Cdt {
+    #[inline(always)]
+    fn couple(c: &PairCoef, r_eff: f64, fn_mag: f64, n: &V3, w_rel: &V3) -> V3 {
+        let w = w_rel - n * w_rel.dot(n);
+        let s = w.norm_squared();
+        // No direction at a spin of round-off size.
+        if s > 1e-300 {
+            w * (-c.mu_r * r_eff * fn_mag.abs() / s.sqrt())
+        } else {
+            V3::zeros()
+        }
+    }
+}
+
+/// The tangential law `T` with the rolling law `R` (`contact.rolling`).
+pub struct Rolled<T, R>(std::marker::PhantomData<(T, R)>);
+impl<T: Tangential, R: Rolling> Tangential for Rolled<T, R> {
+    const HISTORY: bool = T::HISTORY;
+    // Rolling needs spin.
+    const ROTATION: bool = true;
+    const DISSIPATES: bool = true;
+    const THEN: bool = T::THEN;
+    const ROLLING: bool = true;
+    #[inline(always)]
+    fn force(
+        c: &PairCoef,
+        xi: f64,
+        xi_then: f64,
+        fn_mag: f64,
+        n: &V3,
+        vc: &V3,
+        vn: f64,
+        shear: &mut V3,
+        dt: f64,
+    ) -> (V3, f64) {
+        T::force(c, xi, xi_then, fn_mag, n, vc, vn, shear, dt)
+    }
+    #[inline(always)]
+    fn rolling(c: &PairCoef, r_eff: f64, fn_mag: f64, n: &V3, w_rel: &V3) -> V3 {
+        R::couple(c, r_eff, fn_mag, n, w_rel)
+    }
+}
+
 /// One contact: force on body i, for rotating models n × F_t (the torque on
 /// a body of radius R at this contact is −R n × F_t), and the power the
 /// contact dissipates [W], counted from the forces and the velocity they
@@ -572,8 +647,10 @@ pub struct ContactForce {
     /// zero without a dashpot.
     pub normal_power: f64,
     /// The tangential model's power (its own count, at the velocity the
-    /// force sees).
+    /// force sees), with a rolling law's −M·ω_rel.
     pub tangential_power: f64,
+    /// A rolling law's couple on body i (−it on j); zero without one.
+    pub rolling: V3,
 }
 
 /// [`contact`] with the normal and tangential powers apart: the kernels
@@ -588,11 +665,13 @@ pub fn contact_parts<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bo
     shear: &mut V3,
     dt: f64,
 ) -> ContactForce {
-    contact_parts_then::<N, T, DAMP, CLAMP>(c, xi, xi, n, vc, shear, dt)
+    contact_parts_then::<N, T, DAMP, CLAMP>(c, xi, xi, n, vc, shear, dt, &V3::zeros(), 0.0)
 }
 
 /// [`contact_parts`] with the overlap of the last step, `xi_then`, for
-/// tangential laws that read it ([`Tangential::THEN`]).
+/// tangential laws that read it ([`Tangential::THEN`]), and the relative
+/// spin ω_i − ω_j and reduced radius of the contact for a rolling law
+/// ([`Tangential::ROLLING`]; its couple in [`ContactForce::rolling`]).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub fn contact_parts_then<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bool>(
@@ -603,6 +682,8 @@ pub fn contact_parts_then<N: Normal, T: Tangential, const DAMP: bool, const CLAM
     vc: &V3,
     shear: &mut V3,
     dt: f64,
+    w_rel: &V3,
+    r_eff: f64,
 ) -> ContactForce {
     let vn = vc.dot(n);
     let el = N::elastic(c, xi);
@@ -630,11 +711,18 @@ pub fn contact_parts_then<N: Normal, T: Tangential, const DAMP: bool, const CLAM
     } else {
         damp * vn
     };
+    let (rolling, pr) = if T::ROLLING {
+        let m = T::rolling(c, r_eff, fn_mag, n, w_rel);
+        (m, -m.dot(w_rel))
+    } else {
+        (V3::zeros(), 0.0)
+    };
     ContactForce {
         force: f,
         torque: tq,
         normal_power: pn,
-        tangential_power: if T::DISSIPATES { pt } else { 0.0 },
+        tangential_power: if T::DISSIPATES { pt + pr } else { 0.0 },
+        rolling,
     }
 }
 

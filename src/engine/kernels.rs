@@ -250,6 +250,12 @@ macro_rules! region_body {
                             switching::<N>(&cc, xn, i, j, rs, rs - r)
                         };
                     }
+                    // A rolling law's relative spin.
+                    let w_rel = if T::ROLLING {
+                        unsafe { *wp.get(i) - *wp.get(j) }
+                    } else {
+                        V3::zeros()
+                    };
                     let k = contact_parts_then::<N, T, DAMP, CLAMP>(
                         &cc,
                         rs - r,
@@ -258,6 +264,8 @@ macro_rules! region_body {
                         &vc,
                         shear,
                         dt,
+                        &w_rel,
+                        ri * rj / rs,
                     );
                     *f = k.force;
                     f_i += k.force;
@@ -265,8 +273,16 @@ macro_rules! region_body {
                         p_i += k.normal_power;
                     }
                     if T::ROTATION {
-                        unsafe { *fp.at(slot * st + 1) = k.torque };
-                        t_i += k.torque;
+                        // The gather turns a slot's n × F_t into −R n × F_t:
+                        // a rolling couple M on i (−M on j) rides in it as
+                        // −M/R_i on i's side and M/R_j on j's.
+                        if T::ROLLING {
+                            unsafe { *fp.at(slot * st + 1) = k.torque + k.rolling / rj };
+                            t_i += k.torque - k.rolling / ri;
+                        } else {
+                            unsafe { *fp.at(slot * st + 1) = k.torque };
+                            t_i += k.torque;
+                        }
                     }
                 }
                 unsafe {
@@ -350,6 +366,11 @@ macro_rules! region_body {
                         );
                         unsafe { *work.at(i) -= e };
                     }
+                    let w_rel = if T::ROLLING {
+                        (unsafe { *wp.get(i) }) - lg.wp[lb]
+                    } else {
+                        V3::zeros()
+                    };
                     let k = contact_parts_then::<N, T, DAMP, CLAMP>(
                         &cb,
                         rs - r,
@@ -358,6 +379,8 @@ macro_rules! region_body {
                         &vc,
                         shear,
                         dt,
+                        &w_rel,
+                        radius[i] * rb / rs,
                     );
                     unsafe {
                         *fo.at(i) += k.force;
@@ -366,9 +389,16 @@ macro_rules! region_body {
                             *cp.at(slot) = k.normal_power;
                         }
                         if T::ROTATION {
-                            // n × F_t, like the pair slots; the gather scales by −R_i.
-                            *to.at(i) += k.torque;
-                            *ct.at(slot) = k.torque;
+                            // n × F_t, like the pair slots; the gather scales
+                            // by −R_i, the large body's sum by −R_b (a
+                            // rolling couple as in the pair pass).
+                            if T::ROLLING {
+                                *to.at(i) += k.torque - k.rolling / radius[i];
+                                *ct.at(slot) = k.torque + k.rolling / rb;
+                            } else {
+                                *to.at(i) += k.torque;
+                                *ct.at(slot) = k.torque;
+                            }
                         }
                     }
                 }

@@ -4,7 +4,7 @@
 //! integrated serially.
 
 use super::V3;
-use super::contact::{Normal, Tangential, contact_parts};
+use super::contact::{Normal, Tangential, contact_parts_then};
 use super::integrate::Scheme;
 use super::walls::wall_forces;
 use super::world::World;
@@ -106,13 +106,32 @@ impl World {
                 } else {
                     c
                 };
-                let k = contact_parts::<N, T, DAMP, CLAMP>(&c, rs - r, &nrm, &vc, &mut s, dt);
+                let w_rel = if T::ROLLING {
+                    lg.wp[b] - lg.wp[b2]
+                } else {
+                    V3::zeros()
+                };
+                let k = contact_parts_then::<N, T, DAMP, CLAMP>(
+                    &c,
+                    rs - r,
+                    rs - r,
+                    &nrm,
+                    &vc,
+                    &mut s,
+                    dt,
+                    &w_rel,
+                    rb * lg.radius[b2] / rs,
+                );
                 fb += k.force;
                 pb += k.normal_power;
                 self.large_f[b2] -= k.force;
                 if T::ROTATION {
                     tb -= k.torque * rb;
                     self.large_t[b2] -= k.torque * lg.radius[b2];
+                }
+                if T::ROLLING {
+                    tb += k.rolling;
+                    self.large_t[b2] -= k.rolling;
                 }
             }
             let w = if T::ROTATION { lg.wp[b] } else { V3::zeros() };

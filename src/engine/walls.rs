@@ -213,11 +213,23 @@ pub fn wall_contacts<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bo
         if T::ROTATION {
             vc -= (w * r).cross(&n);
         }
-        let k =
-            contact_parts_then::<N, T, DAMP, CLAMP>(c, xi, xi_then, &n, &vc, &mut shear[slot], dt);
+        let k = contact_parts_then::<N, T, DAMP, CLAMP>(
+            c,
+            xi,
+            xi_then,
+            &n,
+            &vc,
+            &mut shear[slot],
+            dt,
+            w,
+            r,
+        );
         f += k.force;
         if T::ROTATION {
             t -= k.torque * r;
+        }
+        if T::ROLLING {
+            t += k.rolling;
         }
     }
     (f, t, e)

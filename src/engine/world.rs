@@ -16,8 +16,8 @@ use std::time::Instant;
 use super::V3;
 use super::bodies::{Bodies, BodyInit, Layout};
 use super::contact::{
-    CoulombTangential, Hertz, Hooke, MindlinTangential, NoTangential, Normal, PairCoef,
-    PaperTangential, Tangential, hertz_pair, mindlin_energy,
+    Cdt, CoulombTangential, Hertz, Hooke, MindlinTangential, NoTangential, Normal, PairCoef,
+    PaperTangential, Rolled, Tangential, hertz_pair, mindlin_energy,
 };
 use super::integrate::{Beeman, Gear, Scheme, SymplecticEuler, Verlet};
 use super::neighbor::VerletList;
@@ -26,7 +26,7 @@ use super::order::{SERIAL_BELOW, spatial_order};
 use super::schedule::Schedule;
 pub use super::walls::Walls;
 use crate::scenario::params::{
-    Material, Normal as NormalKind, Params, Profile, Scheme as SchemeKind,
+    Material, Normal as NormalKind, Params, Profile, Rolling as RollingKind, Scheme as SchemeKind,
     Tangential as TangentialKind,
 };
 
@@ -38,6 +38,8 @@ pub struct Model {
     pub profile: Profile,
     pub normal: NormalKind,
     pub tangential: TangentialKind,
+    /// The rolling law (validated: with Mindlin's spring only).
+    pub rolling: RollingKind,
     pub clamp: bool,
     /// Some pair the scene can have has γ ≠ 0 (otherwise the damping term
     /// is compiled out).
@@ -89,6 +91,7 @@ impl Model {
                         poisson_ratio: 0.0,
                         restitution: 1.0,
                         friction: 0.0,
+                        rolling_friction: 0.0,
                     })
             };
             let (bed, wall, lb) = (
@@ -112,6 +115,7 @@ impl Model {
             profile: p.profile,
             normal: p.contact.normal,
             tangential: p.contact.tangential,
+            rolling: p.contact.rolling,
             clamp: p.contact.clamp,
             damped: coef
                 .iter()
@@ -166,7 +170,10 @@ impl Model {
             TangentialKind::Paper => of_s!(PaperTangential),
             TangentialKind::None => of_s!(NoTangential),
             TangentialKind::Coulomb => of_s!(CoulombTangential),
-            TangentialKind::Mindlin => of_s!(MindlinTangential),
+            TangentialKind::Mindlin => match self.rolling {
+                RollingKind::None => of_s!(MindlinTangential),
+                RollingKind::Cdt => of_s!(Rolled<MindlinTangential, Cdt>),
+            },
         }
     }
 
@@ -500,7 +507,10 @@ impl World {
             NormalKind::Hooke => go_t!(Hooke),
             // Validated: the Hertz law takes Mindlin's spring or none.
             NormalKind::Hertz => match self.model.tangential {
-                TangentialKind::Mindlin => go_s!(Hertz, MindlinTangential),
+                TangentialKind::Mindlin => match self.model.rolling {
+                    RollingKind::None => go_s!(Hertz, MindlinTangential),
+                    RollingKind::Cdt => go_s!(Hertz, Rolled<MindlinTangential, Cdt>),
+                },
                 TangentialKind::None => go_s!(Hertz, NoTangential),
                 t => unreachable!("validated: the Hertz law with the {t:?} tangential law"),
             },

@@ -534,6 +534,28 @@ pub enum Tangential {
     Mindlin,
 }
 
+/// Rolling-resistance sub-model (`engine::contact::Rolling`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Rolling {
+    /// No rolling resistance (nothing computed).
+    #[default]
+    None,
+    /// The constant directional torque −μ_r R* |F_n| ω̂_r against the
+    /// relative rolling spin (LIGGGHTS `rolling_friction cdt`).
+    Cdt,
+}
+
+impl Rolling {
+    pub fn is_none(&self) -> bool {
+        *self == Rolling::None
+    }
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
+}
+
 /// Contact sub-models of the scene.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -542,6 +564,11 @@ pub struct ContactModel {
     pub normal: Normal,
     /// "paper" (default), "none", "coulomb" or (Hertz) "mindlin".
     pub tangential: Tangential,
+    /// Rolling resistance: "none" (default: not computed) or "cdt" (Hertz
+    /// with Mindlin's spring; the materials' `rolling_friction`). Written
+    /// into the config and the run id only when set.
+    #[serde(skip_serializing_if = "Rolling::is_none")]
+    pub rolling: Rolling,
     /// Clamp the normal force at F_n ≥ 0 (no attraction at the end of a damped
     /// contact). Default false (the paper's linear dashpot).
     pub clamp: bool,
@@ -552,6 +579,7 @@ impl Default for ContactModel {
         ContactModel {
             normal: Normal::Hooke,
             tangential: Tangential::Paper,
+            rolling: Rolling::None,
             clamp: false,
         }
     }
@@ -588,6 +616,11 @@ pub struct MaterialSpec {
     /// unlike materials: the geometric mean). Default 0.
     #[serde(default)]
     pub friction: f64,
+    /// Rolling friction coefficient μ_r, ≥ 0 (read by `contact.rolling`;
+    /// unlike materials: the geometric mean). Default 0 (and then not
+    /// written: the configs and run ids of scenes from before it stay).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub rolling_friction: f64,
 }
 
 /// Time-integration scheme (see `engine::integrate` for order, force calls

@@ -1,7 +1,7 @@
 //! Physical sense of a parameter set, checked before anything runs. Each
 //! finding names the key, the value and the legal range.
 
-use super::params::{Limit, Material, Normal, Params, Profile, Scheme, Tangential};
+use super::params::{Limit, Material, Normal, Params, Profile, Rolling, Scheme, Tangential};
 
 /// Characters a scenario name may hold besides letters and digits.
 const NAME_PUNCT: &str = "-_.+=@,";
@@ -361,6 +361,12 @@ pub fn validate(p: &Params) -> Vec<Invalid> {
             m.friction.to_string(),
             "must be ≥ 0 and finite",
         );
+        check(
+            m.rolling_friction >= 0.0 && m.rolling_friction.is_finite(),
+            &key("rolling_friction"),
+            m.rolling_friction.to_string(),
+            "must be ≥ 0 and finite",
+        );
     }
     let hertz = p.contact.normal == Normal::Hertz;
     // Which bodies the scene has, and so which materials it must name.
@@ -420,6 +426,13 @@ pub fn validate(p: &Params) -> Vec<Invalid> {
             "must be \"hooke\" under profile = \"study-code\" (the study's linear law)",
         );
     }
+    check(
+        p.contact.rolling == Rolling::None
+            || (hertz && p.contact.tangential == Tangential::Mindlin),
+        "contact.rolling",
+        format!("{:?}", p.contact.rolling).to_lowercase(),
+        "needs contact.normal = \"hertz\" with contact.tangential = \"mindlin\" (the rolling couple's mu_r is the materials' rolling_friction, and rolling needs the spin a rotating tangential law carries)",
+    );
     check(
         hertz || p.contact.tangential != Tangential::Mindlin,
         "contact.tangential",

@@ -44,6 +44,7 @@ mod tests {
             kt: 4e6,
             gamma: 200.0,
             mu: 0.5,
+            mu_r: 0.0,
         };
         let n = V3::z();
         let (xi, vn) = (1e-4, -0.5);

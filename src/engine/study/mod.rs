@@ -76,6 +76,7 @@ pub fn ball_bead_sides(p: &Params) -> (PairCoef, PairCoef) {
         kt: p.ball.kn,
         gamma: p.ball.gamma,
         mu: p.ball.mu,
+        mu_r: 0.0,
     };
     (bead, ball)
 }
