@@ -704,7 +704,23 @@ pub fn expand(sc: &Scenario) -> Result<Plan, ScenarioError> {
                 .map_or(key, |(k, _)| k.as_str());
             ctx.err(key, format!("sweep point {i}: {e}"))
         })?;
-        let mut params = params;
+        // A sweep may not vary a mass a material's density sets; the
+        // point's masses follow its densities and diameters.
+        if let Some((k, v)) = point.iter().find(|(k, _)| {
+            crate::scenario::params::DENSITY_KEYS.contains(&k.as_str())
+                && params.density_setting(k).is_some()
+        }) {
+            return Err(ScenarioError::Invalid {
+                place: format!("{} (sweep axis {k}, point {i})", ctx.place(k)),
+                key: k.clone(),
+                value: v.to_string(),
+                why: format!(
+                    "is set by the density of material {:?}: sweep the material's density instead",
+                    params.density_setting(k).unwrap_or_default()
+                ),
+            });
+        }
+        let mut params = params.with_material_densities();
         if let Err(why) = crate::engine::preflight::resolve_dt(&mut params) {
             let key = "integrator.dt_limit_fraction";
             let place = match point.iter().find(|(k, _)| k == key) {

@@ -21,6 +21,7 @@ const GLASS: MaterialSpec = MaterialSpec {
     restitution: 1.0,
     friction: 0.0,
     rolling_friction: 0.0,
+    density: None,
 };
 
 /// A scene under the Hertz law, every body of material `m`.
@@ -580,6 +581,77 @@ fn a_sweep_over_materials_settles_a_bed_per_bead_material_and_shares_it_across_t
     let e = cannonball::plan::expand(&sc).unwrap_err().to_string();
     assert!(
         e.contains("unknown sweep axis") && e.contains("s.toml:"),
+        "{e}"
+    );
+}
+
+/// A Hertz scenario whose materials give densities.
+fn dense(extra_ball: &str) -> String {
+    format!(
+        "[bed]\ncount = 10\nmaterial = \"glass\"\nd_lo = 0.004\nd_hi = 0.006\n[ball]\nmaterial = \"steel\"\ndiameter = 0.02\n{extra_ball}[box]\nmaterial = \"glass\"\n[contact]\nnormal = \"hertz\"\ntangential = \"none\"\n[materials.glass]\nyoungs_modulus = 5e7\npoisson_ratio = 0.22\nrestitution = 0.8\ndensity = 2500.0\n[materials.steel]\nyoungs_modulus = 2e11\npoisson_ratio = 0.3\nrestitution = 0.9\ndensity = 7800.0\n"
+    )
+}
+
+/// A material's density sets the masses of its bodies: the beads by the
+/// density rule at ρ, the ball ρ π d³/6 (by hand here); a mass key given a
+/// value of its own beside it is an error with its line (or --set), at the
+/// value it sets it loads (a run's resolved config.toml); a sweep over a
+/// density or the ball's diameter derives each point's masses (and a bed
+/// per bead density), and a sweep over a mass it sets is refused.
+#[test]
+fn a_materials_density_sets_the_masses_of_its_bodies() {
+    use cannonball::scenario::params::MassRule;
+    let load = |t: &str, sets: &[&str]| {
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        cannonball::scenario::load_str(t, std::path::Path::new("s.toml"), &sets)
+    };
+    let vol = |d: f64| std::f64::consts::PI / 6.0 * d * d * d;
+    let p = load(&dense(""), &[]).unwrap().params;
+    assert_eq!(p.bed.mass_rule, MassRule::Density);
+    assert!(rel(p.bed.mass_of(0.005), 2500.0 * vol(0.005)) < 1e-12);
+    assert!(
+        rel(p.ball.mass, 7800.0 * vol(0.02)) < 1e-12,
+        "{}",
+        p.ball.mass
+    );
+    // Its own value beside the density: refused, with the line.
+    let e = load(&dense("mass = 1.0\n"), &[]).unwrap_err().to_string();
+    assert!(
+        e.contains("s.toml:9:") && e.contains("ball.mass") && e.contains("steel"),
+        "{e}"
+    );
+    let e = load(&dense(""), &["bed.density=3000"])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.starts_with("--set bed.density") && e.contains("glass"),
+        "{e}"
+    );
+    // The resolved configuration (every derived value written) loads back.
+    let back = toml::to_string(&p).unwrap();
+    let q = load(&back, &[]).unwrap().params;
+    assert_eq!((q.bed.density, q.ball.mass), (p.bed.density, p.ball.mass));
+    // Sweeps derive each point's masses.
+    let plan = |sweep: &str| {
+        let sc = load(&format!("{}[sweep]\n{sweep}\n", dense("")), &[]).unwrap();
+        cannonball::plan::expand(&sc)
+    };
+    let pl = plan("\"materials.glass.density\" = [2000.0, 3000.0]").unwrap();
+    let rho: Vec<f64> = pl.runs.iter().map(|r| r.params.bed.density).collect();
+    assert_eq!(rho, [2000.0, 3000.0]);
+    assert_eq!(pl.beds(), 2);
+    let pl = plan("\"ball.diameter\" = [0.01, 0.02]").unwrap();
+    for r in &pl.runs {
+        let d = r.params.ball.diameter;
+        assert!(
+            rel(r.params.ball.mass, 7800.0 * vol(d)) < 1e-12,
+            "d {d}: {}",
+            r.params.ball.mass
+        );
+    }
+    let e = plan("\"ball.mass\" = [0.1, 0.2]").unwrap_err().to_string();
+    assert!(
+        e.contains("ball.mass") && e.contains("density of material \"steel\""),
         "{e}"
     );
 }

@@ -23,6 +23,7 @@ const GLASS: MaterialSpec = MaterialSpec {
     restitution: 0.5,
     friction: 0.3,
     rolling_friction: 0.0,
+    density: None,
 };
 const G: f64 = 9.81;
 const D: f64 = 0.005;

@@ -92,6 +92,7 @@ impl Model {
                         restitution: 1.0,
                         friction: 0.0,
                         rolling_friction: 0.0,
+                        density: None,
                     })
             };
             let (bed, wall, lb) = (

@@ -11,7 +11,7 @@ use figment::providers::{Env, Serialized};
 use serde::Deserialize;
 use toml::de::{DeTable, DeValue};
 
-use super::params::Params;
+use super::params::{DENSITY_KEYS, Params};
 use super::validate::{Invalid, validate};
 
 /// A loaded scenario: the resolved base parameters plus what the planner needs.
@@ -393,6 +393,33 @@ pub fn load_str(text: &str, path: &Path, sets: &[String]) -> Result<Scenario, Sc
             why: why.into(),
         });
     }
+    // A material's density sets the masses of its bodies: a key it sets,
+    // given a value of its own, is an error (at the value it sets it is
+    // let through: a run's resolved config.toml loads back).
+    let derived = params.clone().with_material_densities();
+    let derived_leaves = flatten(&serde_json::to_value(&derived).unwrap_or_default());
+    if let Some(key) = DENSITY_KEYS.iter().find(|k| {
+        given(k)
+            && params.density_setting(k).is_some()
+            && resolved.get(**k) != derived_leaves.get(**k)
+    }) {
+        let why = format!(
+            "is set by the density of material {:?} (the beads' mass rule and density, the ball's mass ρ π d³/6): remove it, or the material's density",
+            params.density_setting(key).unwrap_or_default()
+        );
+        let value = resolved.get(*key).map_or(String::new(), |v| v.to_string());
+        let span = find_span(root.get_ref(), key);
+        if span.is_some() {
+            return Err(invalid(&p, text, span, key, &value, &why));
+        }
+        return Err(ScenarioError::Invalid {
+            place: format!("--set {key}"),
+            key: key.to_string(),
+            value,
+            why,
+        });
+    }
+    let params = derived;
     // Physical sense, with the place of the offending value.
     if let Some(Invalid { key, value, why }) = validate(&params).into_iter().next() {
         let place = match provenance.get(&key).map(String::as_str) {

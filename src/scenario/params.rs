@@ -332,6 +332,44 @@ impl Default for Bed {
     }
 }
 
+/// The keys a material's density sets ([`Params::with_material_densities`]).
+pub const DENSITY_KEYS: [&str; 3] = ["bed.mass_rule", "bed.density", "ball.mass"];
+
+impl Params {
+    /// The masses the materials' densities set: where the bed's material
+    /// gives a density ρ, the beads' rule is `density` at ρ; where the
+    /// ball's does, its mass is ρ π d³ / 6. Applied where a scenario is
+    /// resolved (the file with its overrides, and each sweep point after
+    /// its axes), so that a sweep over a density or the ball's diameter
+    /// derives each point's masses.
+    pub fn with_material_densities(mut self) -> Self {
+        let density = |name: &Option<String>| {
+            name.as_ref()
+                .and_then(|n| self.materials.get(n))
+                .and_then(|m| m.density)
+        };
+        if let Some(rho) = density(&self.bed.material) {
+            self.bed.mass_rule = MassRule::Density;
+            self.bed.density = rho;
+        }
+        if let Some(rho) = density(&self.ball.material) {
+            let d = self.ball.diameter;
+            self.ball.mass = rho * std::f64::consts::PI * d * d * d / 6.0;
+        }
+        self
+    }
+
+    /// The material whose density sets `key` (one of [`DENSITY_KEYS`]).
+    pub fn density_setting(&self, key: &str) -> Option<&str> {
+        let name = match key {
+            "bed.mass_rule" | "bed.density" => self.bed.material.as_deref(),
+            "ball.mass" => self.ball.material.as_deref(),
+            _ => None,
+        }?;
+        self.materials.get(name)?.density.map(|_| name)
+    }
+}
+
 impl Bed {
     /// Mass of a bead of diameter `d` [kg] under the chosen rule.
     pub fn mass_of(&self, d: f64) -> f64 {
@@ -621,6 +659,12 @@ pub struct MaterialSpec {
     /// written: the configs and run ids of scenes from before it stay).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub rolling_friction: f64,
+    /// Density ρ [kg/m³], > 0, optional: when given, the masses of the
+    /// bodies of this material follow from it ([`Params::with_material_densities`]:
+    /// the beads by `bed.mass_rule = "density"` at ρ, the ball ρ π d³/6),
+    /// and those keys may not be given values of their own.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub density: Option<f64>,
 }
 
 /// Time-integration scheme (see `engine::integrate` for order, force calls

@@ -361,6 +361,14 @@ pub fn validate(p: &Params) -> Vec<Invalid> {
             m.friction.to_string(),
             "must be ≥ 0 and finite",
         );
+        if let Some(rho) = m.density {
+            check(
+                pos(rho),
+                &key("density"),
+                rho.to_string(),
+                "must be > 0 kg/m³ and finite",
+            );
+        }
         check(
             m.rolling_friction >= 0.0 && m.rolling_friction.is_finite(),
             &key("rolling_friction"),
