@@ -260,9 +260,15 @@ fn every_shipped_scenario_passes_the_default_energy_guards() {
     // past their predicted limit are left out (they are meant to fail);
     // its 0.9 points are the closest a stable run comes to its limit.
     // (The whole sweeps, at full size, are the README's measurement.)
-    use cannonball::engine::run::{Collect, Instability, simulate};
+    // Points whose beds have one key share one settle, as a sweep's runs
+    // do (the settle was most of this test's time: 5 of the study scenes'
+    // 9 points settle one 2000-bead bed).
+    use cannonball::engine::run::{
+        Collect, Instability, PreparedBed, prepare_bed, shoot, simulate,
+    };
     let mut worst = (0.0f64, 0.0f64, 0.0f64);
     let mut ran = 0;
+    let mut beds: std::collections::HashMap<String, PreparedBed> = Default::default();
     let files = shipped();
     for f in &files {
         let name = f.display().to_string();
@@ -300,8 +306,20 @@ fn every_shipped_scenario_passes_the_default_energy_guards() {
             p.stop.max_time = p.stop.max_time.min(0.15);
             p.stop.min_time = p.stop.min_time.min(p.stop.max_time);
             cannonball::engine::preflight::resolve_dt(&mut p).unwrap();
-            let (o, _, _) = simulate(&p, None, &mut Collect::default())
-                .unwrap_or_else(|e| panic!("{name} point {}: {e}", r.point));
+            let o = match plan::bed_key(&p) {
+                Some(key) => {
+                    let bed = beds.entry(key).or_insert_with(|| {
+                        prepare_bed(&p, None, &mut Collect::default())
+                            .unwrap_or_else(|e| panic!("{name} point {}: {e}", r.point))
+                    });
+                    shoot(&p, bed, &mut Collect::default()).0
+                }
+                None => {
+                    simulate(&p, None, &mut Collect::default())
+                        .unwrap_or_else(|e| panic!("{name} point {}: {e}", r.point))
+                        .0
+                }
+            };
             for ph in o.settle.iter().chain(o.shot.iter()) {
                 // The cut-down bed is thin: a 20 m/s ball can reach the
                 // floor through it and trip the overlap guard, which is
@@ -325,8 +343,11 @@ fn every_shipped_scenario_passes_the_default_energy_guards() {
     }
     assert!(ran > files.len(), "{ran} runs of {} files", files.len());
     println!(
-        "{ran} runs: largest gain {:.3e}, dissipation {:.3}, residual {:.3e} of the available energy",
-        worst.0, worst.1, worst.2
+        "{ran} runs on {} settled beds: largest gain {:.3e}, dissipation {:.3}, residual {:.3e} of the available energy",
+        beds.len(),
+        worst.0,
+        worst.1,
+        worst.2
     );
 }
 
