@@ -674,6 +674,17 @@ fn sweep(
         .map(|(i, pf)| (i, allow.refusals(pf)))
         .filter(|(_, why)| !why.is_empty())
         .collect();
+    let ids: std::collections::HashSet<String> = refused
+        .iter()
+        .map(|(i, _)| plan.runs[*i].run_id.clone())
+        .collect();
+    let distinct: std::collections::HashSet<&str> =
+        plan.runs.iter().map(|r| r.run_id.as_str()).collect();
+    // The job lists the refused runs as stored and never runs them (a dry
+    // run lists them as the sweep will store them).
+    if skip_unstable {
+        opts.refused = ids.clone();
+    }
     if dry_run {
         let prep = exec::PrepareOpts {
             write: false,
@@ -685,6 +696,20 @@ fn sweep(
                 eprintln!("error: {e}");
                 return ExitCode::from(1);
             }
+        }
+        if !refused.is_empty() && skip_unstable {
+            println!(
+                "{} run(s) to store as refused (--skip-unstable); {} to run",
+                ids.len(),
+                distinct.len() - ids.len()
+            );
+        } else if !refused.is_empty() {
+            println!(
+                "the sweep will be refused: {} of {} runs refused before running \
+                 (--skip-unstable stores them as refused and runs the others)",
+                refused.len(),
+                plan.runs.len()
+            );
         }
         if sl.executor == ExecutorKind::Local {
             return ExitCode::SUCCESS;
@@ -707,11 +732,7 @@ fn sweep(
             eprintln!("--skip-unstable stores them as refused and runs the others");
             return ExitCode::from(2);
         }
-        let ids: std::collections::HashSet<String> = refused
-            .iter()
-            .map(|(i, _)| plan.runs[*i].run_id.clone())
-            .collect();
-        // A dry run stores nothing: the refused runs are only left out.
+        // A dry run stores nothing (and said what it would store).
         if !dry_run {
             let runs_dir = root.join(&plan.name).join("runs");
             for (i, why) in &refused {
@@ -722,18 +743,14 @@ fn sweep(
                     return ExitCode::from(1);
                 }
             }
+            // They stay in the plan (plan.csv, status, the report count
+            // them).
+            println!(
+                "{} run(s) stored as refused (--skip-unstable); {} to run",
+                ids.len(),
+                distinct.len() - ids.len()
+            );
         }
-        // They stay in the plan (plan.csv, status, the report count
-        // them); the job lists them as stored and never runs them.
-        let distinct: std::collections::HashSet<&str> =
-            plan.runs.iter().map(|r| r.run_id.as_str()).collect();
-        println!(
-            "{} run(s) {} as refused (--skip-unstable); {} to run",
-            ids.len(),
-            if dry_run { "left out" } else { "stored" },
-            distinct.len() - ids.len()
-        );
-        opts.refused = ids;
     }
     if sl.executor == ExecutorKind::Slurm {
         return sweep_slurm(&plan, dry_run, sl, &opts, &root);

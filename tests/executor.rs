@@ -545,6 +545,123 @@ fn the_dry_run_shows_each_runs_verdict_and_largest_stable_dt() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
+/// The cells of the dry run's row of `run_id` (cells are two or more
+/// spaces apart; a cell such as `skip: refused` holds single ones).
+fn dry_row(out: &str, run_id: &str) -> Vec<String> {
+    let line = out
+        .lines()
+        .find(|l| l.starts_with(run_id))
+        .unwrap_or_else(|| panic!("{run_id} not in\n{out}"));
+    line.split("  ")
+        .map(str::trim)
+        .filter(|c| !c.is_empty())
+        .map(String::from)
+        .collect()
+}
+
+#[test]
+fn the_dry_run_shows_what_skip_unstable_will_do_with_the_refused_runs() {
+    // The tiny scene over k_n = 2e6, 2e9 and two angles: the two k_n = 2e9
+    // runs are past Beeman's limit. The dry run under --skip-unstable
+    // shows them as the sweep will leave them (stored as refused, never
+    // run, their bed not settled), then the sweep does what it said.
+    let d = tmp("dryskip");
+    let f = d.join("k.toml");
+    let text = tiny(
+        "dryskip",
+        "repetitions = 1\n[sweep]\n\"bead.kn\" = [2e6, 2e9]\n\"ball.angle\" = [80.0, 90.0]\n",
+    );
+    std::fs::write(&f, &text).unwrap();
+    let root = d.join("reports");
+    let sweep = |extra: &[&str]| {
+        bin()
+            .arg("sweep")
+            .arg(&f)
+            .arg("--root")
+            .arg(&root)
+            .args(["-j", "1"])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let plan = plan_of(&text);
+    let (stiff, soft): (Vec<_>, Vec<_>) = plan.runs.iter().partition(|r| r.params.bead.kn == 2e9);
+    assert_eq!((stiff.len(), soft.len()), (2, 2));
+    let soft_bed = soft[0].bed_key.clone().unwrap();
+    assert!(soft.iter().all(|r| r.bed_key.as_ref() == Some(&soft_bed)));
+    let o = sweep(&["--dry-run", "--skip-unstable"]);
+    assert!(o.status.success(), "{}", out(&o));
+    let dry = String::from_utf8_lossy(&o.stdout).to_string();
+    // Cells: run_id, point, rep, seed, action, bed, the two axes, check,
+    // dt_max.
+    for r in &stiff {
+        let row = dry_row(&dry, &r.run_id);
+        assert_eq!(row.len(), 10, "{row:?}");
+        assert_eq!(row[4], "skip: refused", "{}: {row:?}\n{dry}", r.run_id);
+        assert_eq!(row[5], r.bed_key.clone().unwrap(), "not settled: {row:?}");
+        assert_eq!(row[8], "unstable (refused)", "{row:?}");
+    }
+    for r in &soft {
+        let row = dry_row(&dry, &r.run_id);
+        assert_eq!(row[4], "run", "{}: {row:?}", r.run_id);
+        assert_eq!(row[5], format!("{soft_bed} settle"), "{row:?}");
+        assert_eq!(row[8], "inaccurate", "{row:?}");
+    }
+    assert!(
+        dry.contains("2 run(s) to store as refused (--skip-unstable); 2 to run"),
+        "{dry}"
+    );
+    assert!(
+        dry.contains(
+            "total to run: 2 of 4 distinct runs (2 stored: refused 2); beds: 1 to settle, 0 in the bed cache"
+        ),
+        "{dry}"
+    );
+    assert!(!root.exists(), "a dry run writes nothing");
+    // Without the flag the dry run says the sweep will be refused.
+    let o = sweep(&["--dry-run"]);
+    assert!(o.status.success(), "{}", out(&o));
+    let plain = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(
+        plain.contains(
+            "the sweep will be refused: 2 of 4 runs refused before running \
+             (--skip-unstable stores them as refused and runs the others)"
+        ),
+        "{plain}"
+    );
+    for r in &stiff {
+        assert_eq!(dry_row(&plain, &r.run_id)[4], "run", "{plain}");
+    }
+    assert!(!root.exists(), "a dry run writes nothing");
+    // The sweep does what the dry run said: 2 run, 1 bed settled, the
+    // stiff two stored as refused.
+    let o = sweep(&["--skip-unstable"]);
+    let ran = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(
+        ran.contains("sweep dryskip: 4 runs (2 ran, 2 already stored): ")
+            && ran.contains("refused 2")
+            && ran.contains("beds: 1 settled, 0 loaded from the bed cache"),
+        "{ran}"
+    );
+    // And a dry run after it finds all four stored, the refused as refused.
+    let o = sweep(&["--dry-run", "--skip-unstable"]);
+    let after = String::from_utf8_lossy(&o.stdout).to_string();
+    for r in &stiff {
+        assert_eq!(dry_row(&after, &r.run_id)[4], "skip: refused", "{after}");
+    }
+    for r in &soft {
+        assert!(
+            dry_row(&after, &r.run_id)[4].starts_with("skip: "),
+            "{after}"
+        );
+    }
+    assert!(
+        after.contains("total to run: 0 of 4 distinct runs (4 stored: "),
+        "{after}"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
+
 #[test]
 fn skip_unstable_stores_the_refused_runs_as_refused_and_runs_the_others() {
     let d = tmp("skip");

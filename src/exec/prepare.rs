@@ -42,8 +42,9 @@ pub struct PrepareOpts {
     pub executor: String,
     pub threads: usize,
     /// Runs the caller's preflight refused this time (`--skip-unstable`),
-    /// stored as `refused` before the job is prepared: listed as stored,
-    /// never run, whatever `force` says (a run stored earlier under
+    /// stored as `refused` before the job is prepared: listed as stored
+    /// (under a dry run, which stores nothing, as `refused`), never run,
+    /// whatever `force` says (a run stored earlier under
     /// `--allow-unstable` keeps its status). They stay in `plan.csv`, so
     /// `status` and the report count them.
     pub refused: HashSet<String>,
@@ -325,13 +326,12 @@ pub fn prepare(plan: &Plan, root: &Path, opts: &PrepareOpts) -> Result<Job, Exec
         job.total += 1;
         let d = runs_dir.join(&r.run_id);
         if opts.refused.contains(&r.run_id) {
-            // (None under a dry run, which stores nothing: left out.)
-            if let Some(m) = read_meta(&d) {
-                job.stored.push(StoredRun {
-                    run_id: r.run_id.clone(),
-                    status: m.status,
-                });
-            }
+            // As stored (a folder already there keeps its status); under a
+            // dry run, which stores nothing, as the sweep will store it.
+            job.stored.push(StoredRun {
+                run_id: r.run_id.clone(),
+                status: read_meta(&d).map_or(Status::Refused, |m| m.status),
+            });
             continue;
         }
         if d.exists() {
