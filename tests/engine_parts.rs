@@ -106,6 +106,16 @@ fn the_verlet_list_is_every_pair_within_the_cut_once_with_its_reverse_index() {
         l.build(&x, &r, None);
         check_list(&l, &x, &r, skin, &format!("{n} beads"));
         assert_eq!(l.builds, 1);
+        // Cells of one cut of the largest pair, 2 r_max + skin (few enough
+        // here not to be coarsened): the 27 cells around a bead hold every
+        // partner, and no more than they must (a list is the same with
+        // cells of a metre, only slower).
+        let rmax = r.iter().cloned().fold(0.0, f64::max);
+        assert_eq!(
+            l.grid.h,
+            (2.0 * rmax + skin).max(1e-12),
+            "{n} beads: cell side"
+        );
         // Moved and rebuilt in the same buffers: the new positions' list,
         // nothing of the old one left.
         let mut g = Lcg(99);
