@@ -269,14 +269,6 @@ restitution = 0.9
     )
 }
 
-fn load_err(text: &str, sets: &[&str]) -> String {
-    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
-    match cannonball::scenario::load_str(text, std::path::Path::new("s.toml"), &sets) {
-        Ok(_) => panic!("loaded:\n{text}"),
-        Err(e) => e.to_string(),
-    }
-}
-
 #[test]
 fn the_material_style_takes_no_linear_key_and_names_what_is_wrong_with_its_line() {
     // The scenario as written loads, and its pairs are the materials'.

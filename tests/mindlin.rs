@@ -352,14 +352,6 @@ fn hertz_mindlin_runs_are_bit_identical_at_one_two_and_three_threads() {
     }
 }
 
-fn load_err(text: &str, sets: &[&str]) -> String {
-    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
-    match cannonball::scenario::load_str(text, std::path::Path::new("s.toml"), &sets) {
-        Ok(_) => panic!("loaded:\n{text}"),
-        Err(e) => e.to_string(),
-    }
-}
-
 #[test]
 fn mindlin_is_the_hertz_laws_and_its_errors_name_the_line() {
     let hertz = "[bed]\ncount = 10\nmaterial = \"glass\"\n[box]\nmaterial = \"glass\"\n[ball]\nenabled = false\n[contact]\nnormal = \"hertz\"\ntangential = \"mindlin\"\n[materials.glass]\nyoungs_modulus = 5e7\npoisson_ratio = 0.22\nrestitution = 0.8\nfriction = 0.4\n";

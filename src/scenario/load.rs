@@ -367,16 +367,13 @@ pub fn load_str(text: &str, path: &Path, sets: &[String]) -> Result<Scenario, Sc
     // materials, and a linear-law key given beside it is an error (its
     // value would be silently unused). A key at its built-in value is let
     // through: a run's resolved `config.toml` holds every key, and loads.
-    if params.contact.normal == super::params::Normal::Hertz
-        && let Some(key) = LINEAR_KEYS
-            .iter()
-            .find(|k| given(k) && resolved.get(**k) != defaults.get(**k))
-    {
-        let why = "is a key of the linear law; under contact.normal = \"hertz\" each pair's stiffness, damping and friction come from [materials] (E, ν, e, μ) named by bed.material, ball.material and box.material: remove it";
-        let value = resolved.get(*key).map_or(String::new(), |v| v.to_string());
+    // A key given beside what sets it: refused at its line, or at the
+    // --set or environment variable that gave it.
+    let refuse = |key: &str, why: &str| {
+        let value = resolved.get(key).map_or(String::new(), |v| v.to_string());
         let span = find_span(root.get_ref(), key);
         if span.is_some() {
-            return Err(invalid(&p, text, span, key, &value, why));
+            return invalid(&p, text, span, key, &value, why);
         }
         let place = if set_keys.iter().any(|s| s == key) {
             format!("--set {key}")
@@ -386,12 +383,22 @@ pub fn load_str(text: &str, path: &Path, sets: &[String]) -> Result<Scenario, Sc
                 key.to_uppercase().replace('.', "__")
             )
         };
-        return Err(ScenarioError::Invalid {
+        ScenarioError::Invalid {
             place,
             key: key.to_string(),
             value,
             why: why.into(),
-        });
+        }
+    };
+    if params.contact.normal == super::params::Normal::Hertz
+        && let Some(key) = LINEAR_KEYS
+            .iter()
+            .find(|k| given(k) && resolved.get(**k) != defaults.get(**k))
+    {
+        return Err(refuse(
+            key,
+            "is a key of the linear law; under contact.normal = \"hertz\" each pair's stiffness, damping and friction come from [materials] (E, ν, e, μ) named by bed.material, ball.material and box.material: remove it",
+        ));
     }
     // A material's density sets the masses of its bodies: a key it sets,
     // given a value of its own, is an error (at the value it sets it is
@@ -403,21 +410,13 @@ pub fn load_str(text: &str, path: &Path, sets: &[String]) -> Result<Scenario, Sc
             && params.density_setting(k).is_some()
             && resolved.get(**k) != derived_leaves.get(**k)
     }) {
-        let why = format!(
-            "is set by the density of material {:?} (the beads' mass rule and density, the ball's mass ρ π d³/6): remove it, or the material's density",
-            params.density_setting(key).unwrap_or_default()
-        );
-        let value = resolved.get(*key).map_or(String::new(), |v| v.to_string());
-        let span = find_span(root.get_ref(), key);
-        if span.is_some() {
-            return Err(invalid(&p, text, span, key, &value, &why));
-        }
-        return Err(ScenarioError::Invalid {
-            place: format!("--set {key}"),
-            key: key.to_string(),
-            value,
-            why,
-        });
+        return Err(refuse(
+            key,
+            &format!(
+                "is set by the density of material {:?} (the beads' mass rule and density, the ball's mass ρ π d³/6): remove it, or the material's density",
+                params.density_setting(key).unwrap_or_default()
+            ),
+        ));
     }
     let params = derived;
     // Physical sense, with the place of the offending value.

@@ -237,3 +237,13 @@ pub fn bisect_bad(
     }
     (lo, hi)
 }
+
+/// The error of loading scenario `text` (as `s.toml`) with `sets`
+/// (`key=value`); panics if it loads.
+pub fn load_err(text: &str, sets: &[&str]) -> String {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    match cannonball::scenario::load_str(text, std::path::Path::new("s.toml"), &sets) {
+        Ok(_) => panic!("loaded:\n{text}"),
+        Err(e) => e.to_string(),
+    }
+}
