@@ -154,7 +154,7 @@ macro_rules! region_body {
         // `World::new` from the same sub-model declarations (T::HISTORY,
         // T::ROTATION, S::HIST, S::SPIN_HIST, dissipation) that guard its use
         // here.
-        let pair = |range: Range<usize>| {
+        let pair = move |range: Range<usize>| {
             let mut dummy = V3::zeros();
             let (lo, hi) = (range.start, range.end);
             // Bounds the compiler can see: no check per bead below. (A
@@ -404,7 +404,7 @@ macro_rules! region_body {
                 }
             }
         };
-        let gather = |range: Range<usize>| -> f64 {
+        let gather = move |range: Range<usize>| -> f64 {
             let mut dummy = [V3::zeros(); 5];
             let mut maxd2 = 0.0f64;
             // Bounds the compiler can see: no check per bead below.
