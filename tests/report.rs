@@ -243,6 +243,7 @@ fn meta(id: &str, status: Status, seed: u64, t_stop: f64, git: Option<GitState>)
         timing_repeats: 1,
         collision: None,
         drag: None,
+        heap: None,
     }
 }
 

@@ -125,8 +125,9 @@ impl Model {
             scheme: p.integrator.scheme,
             dt: p.integrator.dt,
             gravity: (g != V3::zeros()).then_some(g),
+            // The shot's walls: the side walls are gone when released.
             walls: Walls::new(
-                p.container.walls.then_some(p.container.side),
+                (p.container.walls && !p.container.release).then_some(p.container.side),
                 p.container.floor,
             ),
             skin: p.neighbor.skin,
@@ -145,6 +146,9 @@ impl Model {
         let mut m = Model::from_params(p);
         m.scheme = p.settle.scheme.unwrap_or(m.scheme);
         m.dt = p.settle.dt.unwrap_or(m.dt);
+        if p.container.release {
+            m.walls = Walls::new(Some(p.container.side), p.container.floor);
+        }
         m
     }
 

@@ -182,6 +182,7 @@ pub fn store_refused(
             timing_repeats: p.output.timing_repeats,
             collision: None,
             drag: None,
+            heap: None,
         };
         let json =
             serde_json::to_string_pretty(&meta).map_err(|e| StoreError::Other(e.to_string()))?;
@@ -518,6 +519,7 @@ fn run_into(
         timing_repeats: p.output.timing_repeats,
         collision: None,
         drag: None,
+        heap: None,
     };
     match result {
         Err(e) => {
@@ -530,6 +532,16 @@ fn run_into(
             meta.detail = last.map(|o| o.detail.clone()).unwrap_or_default();
             meta.collision = outcome.collision;
             meta.drag = drag_metrics(p, &sink.samples, outcome.shot.as_ref(), &prepared.bodies);
+            // A column left to spread on the floor: its angle of repose.
+            let spread = !p.container.walls || p.container.release;
+            if spread && p.container.floor && !p.ball.enabled {
+                meta.heap = crate::analysis::heap::fit(
+                    world
+                        .beads
+                        .inits(Material::Bead)
+                        .map(|b| ([b.pos.x, b.pos.y, b.pos.z], b.radius)),
+                );
+            }
             let phases = || outcome.settle.iter().chain(outcome.shot.iter());
             meta.max_energy_residual = phases().map(|o| o.energy.max_residual_j).reduce(f64::max);
             meta.max_energy_residual_ratio = phases()

@@ -195,6 +195,12 @@ pub struct BoxParams {
     pub walls: bool,
     /// Floor at z = 0. Default true.
     pub floor: bool,
+    /// Take the side walls away when the settle ends: the settled column
+    /// spreads on the floor in the shot phase (with or without a ball),
+    /// and a run without a ball stores the heap's angle of repose. Needs
+    /// `walls`. Default false.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub release: bool,
     /// A body whose centre rises above this height [m] counts as escaped
     /// (there is no ceiling). > 0. Default 2.0.
     pub escape_height: f64,
@@ -210,6 +216,7 @@ impl Default for BoxParams {
             side: 0.4,
             walls: true,
             floor: true,
+            release: false,
             escape_height: 2.0,
             material: None,
         }

@@ -157,6 +157,12 @@ pub fn validate(p: &Params) -> Vec<Invalid> {
         p.ball.diameter.to_string(),
         &format!("must be < box.side = {} m", p.container.side),
     );
+    check(
+        !p.container.release || p.container.walls,
+        "box.release",
+        "true".into(),
+        "needs box.walls = true (the walls it takes away after the settle)",
+    );
     f!("integrator.dt", p.integrator.dt, pos, "must be > 0 s");
     if let Some(f) = p.integrator.dt_limit_fraction {
         check(

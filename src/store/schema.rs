@@ -141,6 +141,10 @@ pub struct Meta {
     /// `analysis::drag`), for runs with a ball that reached the bed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub drag: Option<crate::analysis::drag::DragMetrics>,
+    /// The angle of repose of the final bed (`analysis::heap`), for runs
+    /// without side walls and without a ball: a column left to spread.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub heap: Option<crate::analysis::heap::HeapMetrics>,
 }
 
 fn one() -> u32 {
@@ -498,6 +502,7 @@ mod tests {
             timing_repeats: 3,
             collision: None,
             drag: None,
+            heap: None,
         }
     }
 
