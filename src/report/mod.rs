@@ -8,6 +8,7 @@ pub mod figures;
 pub mod impact;
 pub mod numerics;
 pub mod page;
+pub mod repose;
 
 use std::path::{Path, PathBuf};
 
@@ -68,7 +69,8 @@ pub fn build_report(dir: &Path) -> Result<PathBuf, ReportError> {
     // The impact-law sections embed their own figures (like the
     // work–precision section).
     let (_, impact_html) = impact::render(&d)?;
-    let html = page::render(&d, &agg, &figs, &(num_html + &impact_html));
+    let (_, repose_html) = repose::render(&d)?;
+    let html = page::render(&d, &agg, &figs, &(num_html + &impact_html + &repose_html));
     let out = dir.join("index.html");
     write_atomic(&out, html.as_bytes())?;
     Ok(out)

@@ -1,0 +1,239 @@
+//! The angle-of-repose section of a report: for sweeps whose runs stored a
+//! heap (`meta.json` `heap`, `analysis::heap`), the angle per point with
+//! its spread over the repetitions, and over two swept parameters (e.g.
+//! friction and rolling friction) the map of the angles. On the page only
+//! when a run has a heap.
+
+use std::fmt::Write as _;
+
+use plotters::prelude::*;
+
+use super::data::{RunInfo, SweepData};
+use super::figures::{DE, FONT, Figure, FigureSink, H, W};
+use super::{ReportError, esc};
+use crate::analysis::heap::HeapMetrics;
+
+fn heap_of(r: &RunInfo) -> Option<&HeapMetrics> {
+    r.meta.as_ref()?.heap.as_ref()
+}
+
+/// Mean and sample standard deviation (0 for one value).
+fn mean_sd(x: &[f64]) -> Option<(f64, f64)> {
+    if x.is_empty() {
+        return None;
+    }
+    let n = x.len() as f64;
+    let m = x.iter().sum::<f64>() / n;
+    let sd = if x.len() > 1 {
+        (x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+    } else {
+        0.0
+    };
+    Some((m, sd))
+}
+
+/// One sweep point's heaps.
+pub struct PointAngle {
+    pub label: String,
+    pub axis_values: Vec<(String, String)>,
+    pub runs: usize,
+    pub heaps: Vec<HeapMetrics>,
+}
+
+impl PointAngle {
+    /// The angle's mean and spread over the repetitions [degrees].
+    pub fn angle(&self) -> Option<(f64, f64)> {
+        mean_sd(&self.heaps.iter().map(|h| h.angle_deg).collect::<Vec<_>>())
+    }
+}
+
+/// The heaps of every point, in plan order.
+pub fn point_angles(d: &SweepData) -> Vec<PointAngle> {
+    d.points
+        .iter()
+        .map(|pt| {
+            let runs: Vec<&RunInfo> = d.runs.iter().filter(|r| r.point == pt.point).collect();
+            PointAngle {
+                label: pt.label(),
+                axis_values: pt.axis_values.clone(),
+                runs: runs.len(),
+                heaps: runs.iter().filter_map(|r| heap_of(r)).copied().collect(),
+            }
+        })
+        .collect()
+}
+
+pub fn render(d: &SweepData) -> Result<(Vec<Figure>, String), ReportError> {
+    let mut html = String::new();
+    if !d.runs.iter().any(|r| heap_of(r).is_some()) {
+        return Ok((Vec::new(), html));
+    }
+    let mut sink = FigureSink::new(&d.dir, "no stored run has a heap")?;
+    let pts = point_angles(d);
+    let _ = writeln!(
+        html,
+        "<h2 id=\"repose\">Angle of repose</h2>\n<p>The heap each run left on the floor once its column spread (side walls taken away after the settle, no ball): the beads binned by their horizontal distance from the heap's axis, one bin per mean diameter, each bin's highest bead top; a straight line fitted to the flank, the tops between 20% and 80% of the peak's height and above 1.5 mean diameters (the crest and the runout's single layer left out), gives θ. A point whose beads all rolled away into a single layer has no heap. Mean ± sample standard deviation over the repetitions with a heap; the fit's own standard error is the mean of the runs'. Not in the study (extension).</p>\n<table class=\"runs\"><tr><th>point</th><th>heaps / runs</th><th>θ [°]</th><th>tan θ</th><th>fit s.e. [°]</th><th>R²</th><th>height [m]</th><th>runout [m]</th></tr>"
+    );
+    for p in &pts {
+        let col =
+            |f: &dyn Fn(&HeapMetrics) -> f64| mean_sd(&p.heaps.iter().map(f).collect::<Vec<_>>());
+        let ms = |v: Option<(f64, f64)>, prec: usize| {
+            v.map_or("—".into(), |(m, s)| format!("{m:.prec$} ± {s:.prec$}"))
+        };
+        let _ = writeln!(
+            html,
+            "<tr><td>{}</td><td>{} / {}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            esc(&p.label),
+            p.heaps.len(),
+            p.runs,
+            ms(p.angle(), 1),
+            ms(col(&|h| h.angle_deg.to_radians().tan()), 3),
+            col(&|h| h.angle_se_deg).map_or("—".into(), |(m, _)| format!("{m:.2}")),
+            col(&|h| h.r2).map_or("—".into(), |(m, _)| format!("{m:.3}")),
+            ms(col(&|h| h.height), 4),
+            ms(col(&|h| h.runout), 3),
+        );
+    }
+    html.push_str("</table>\n");
+    if let Some((ax, ay)) = two_axes(&pts) {
+        let f = sink.emit(
+            "repose_map",
+            "Angle of repose",
+            format!("The angle of repose over {ax} and {ay}: each cell's mean over its repetitions. Extension."),
+            map_svg(&pts, &ax, &ay),
+            "Angle of repose",
+        )?;
+        let _ = writeln!(
+            html,
+            "<figure><img src=\"{f}\" alt=\"angle of repose map\"><figcaption>The angle of repose [°] over {} and {}, the mean over each point's repetitions (± its spread).</figcaption></figure>",
+            esc(&ax),
+            esc(&ay)
+        );
+    }
+    Ok((sink.figs, html))
+}
+
+/// The first two swept axes, when every point has a number on both.
+fn two_axes(pts: &[PointAngle]) -> Option<(String, String)> {
+    let first = pts.first()?;
+    if first.axis_values.len() < 2 {
+        return None;
+    }
+    let (ax, ay) = (
+        first.axis_values[0].0.clone(),
+        first.axis_values[1].0.clone(),
+    );
+    pts.iter()
+        .all(|p| value(p, &ax).is_some() && value(p, &ay).is_some())
+        .then_some((ax, ay))
+}
+
+fn value(p: &PointAngle, axis: &str) -> Option<f64> {
+    p.axis_values
+        .iter()
+        .find(|(k, _)| k == axis)
+        .and_then(|(_, v)| v.parse().ok())
+}
+
+/// Distinct values of an axis, ascending.
+fn levels(pts: &[PointAngle], axis: &str) -> Vec<f64> {
+    let mut v: Vec<f64> = pts.iter().filter_map(|p| value(p, axis)).collect();
+    v.sort_by(f64::total_cmp);
+    v.dedup();
+    v
+}
+
+/// The map: one cell per point on the grid of the two axes' values,
+/// shaded by its angle, with the angle written in it.
+fn map_svg(pts: &[PointAngle], ax: &str, ay: &str) -> Result<Option<String>, DE> {
+    let (xs, ys) = (levels(pts, ax), levels(pts, ay));
+    let cells: Vec<(usize, usize, f64, f64)> = pts
+        .iter()
+        .filter_map(|p| {
+            let (m, s) = p.angle()?;
+            let i = xs.iter().position(|&v| Some(v) == value(p, ax))?;
+            let j = ys.iter().position(|&v| Some(v) == value(p, ay))?;
+            Some((i, j, m, s))
+        })
+        .collect();
+    if cells.is_empty() {
+        return Ok(None);
+    }
+    // The points whose runs left no heap to fit (a single layer).
+    let bare: Vec<(usize, usize)> = pts
+        .iter()
+        .filter(|p| p.heaps.is_empty())
+        .filter_map(|p| {
+            let i = xs.iter().position(|&v| Some(v) == value(p, ax))?;
+            let j = ys.iter().position(|&v| Some(v) == value(p, ay))?;
+            Some((i, j))
+        })
+        .collect();
+    let (lo, hi) = cells
+        .iter()
+        .fold((f64::MAX, f64::MIN), |a, c| (a.0.min(c.2), a.1.max(c.2)));
+    let mut s = String::new();
+    {
+        let root = SVGBackend::with_string(&mut s, (W, H)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption("Angle of repose [°]", (FONT, 15))
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(-0.5..xs.len() as f64 - 0.5, -0.5..ys.len() as f64 - 0.5)?;
+        let (xl, yl) = (xs.clone(), ys.clone());
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc(ax)
+            .y_desc(ay)
+            .x_labels(xs.len())
+            .y_labels(ys.len())
+            .x_label_formatter(&move |v| {
+                let k = v.round();
+                xl.get(k as usize)
+                    .filter(|_| (v - k).abs() < 1e-6 && k >= 0.0)
+                    .map_or(String::new(), |x| format!("{x}"))
+            })
+            .y_label_formatter(&move |v| {
+                let k = v.round();
+                yl.get(k as usize)
+                    .filter(|_| (v - k).abs() < 1e-6 && k >= 0.0)
+                    .map_or(String::new(), |y| format!("{y}"))
+            })
+            .label_style((FONT, 12))
+            .draw()?;
+        let shade = |a: f64| {
+            let t = if hi > lo { (a - lo) / (hi - lo) } else { 0.5 };
+            // White (the lowest angle) to a deep blue (the highest).
+            let c = |w: f64, b: f64| (w + (b - w) * t).round() as u8;
+            RGBColor(c(240.0, 31.0), c(244.0, 80.0), c(250.0, 160.0))
+        };
+        chart.draw_series(cells.iter().map(|&(i, j, m, _)| {
+            let (x, y) = (i as f64, j as f64);
+            Rectangle::new([(x - 0.5, y - 0.5), (x + 0.5, y + 0.5)], shade(m).filled())
+        }))?;
+        chart.draw_series(cells.iter().map(|&(i, j, m, sd)| {
+            let c = if hi > lo && (m - lo) / (hi - lo) > 0.5 {
+                WHITE
+            } else {
+                BLACK
+            };
+            Text::new(
+                format!("{m:.1} ± {sd:.1}"),
+                (i as f64 - 0.3, j as f64 + 0.05),
+                (FONT, 13).into_font().color(&c),
+            )
+        }))?;
+        chart.draw_series(bare.iter().map(|&(i, j)| {
+            Text::new(
+                "no heap",
+                (i as f64 - 0.3, j as f64 + 0.05),
+                (FONT, 13).into_font().color(&BLACK),
+            )
+        }))?;
+        root.present()?;
+    }
+    Ok(Some(s))
+}
