@@ -10,7 +10,11 @@ mod common;
 use common::{cb, load_err, tmp_dir};
 
 /// A column of 400 glass beads on a 3 cm footprint, Hertz–Mindlin with the
-/// rolling couple, released after the settle.
+/// rolling couple, released after the settle. (Measured: with μ 0.6, μ_r
+/// 0.3 on a floor of μ 1, μ_r 0.5 it stops at 18.3° ± 3.7 over 6 bins, 21
+/// mm high; without friction it ends a single layer, no heap. At μ_r 0.1
+/// on a floor of 0.2 it stood only 2.6 beads high, 6° over 4 bins: too
+/// small a heap for a test.)
 fn column(friction: f64, rolling: f64, floor_friction: f64, floor_rolling: f64) -> String {
     format!(
         r#"name = "column"
@@ -78,7 +82,7 @@ fn run(text: &str, tag: &str) -> serde_json::Value {
 
 #[test]
 fn friction_holds_a_slope_that_a_frictionless_heap_cannot() {
-    let rough = run(&column(0.6, 0.1, 1.0, 0.2), "rough");
+    let rough = run(&column(0.6, 0.3, 1.0, 0.5), "rough");
     let heap = &rough["heap"];
     let angle = heap["angle_deg"]
         .as_f64()
@@ -87,7 +91,7 @@ fn friction_holds_a_slope_that_a_frictionless_heap_cannot() {
     // A heap, several beads high, at rest at the end.
     assert_eq!(rough["status"], "done", "{rough}");
     assert!(h > 2.0 * d, "height {h}");
-    assert!(angle > 8.0 && angle < 45.0, "rough: {heap}");
+    assert!(angle > 10.0 && angle < 45.0, "rough: {heap}");
     assert!(heap["bins"].as_u64().unwrap() >= 3, "{heap}");
     // Nothing holds a slope without friction: the column spreads towards a
     // single layer (no heap to fit), and what is left of a slope when the

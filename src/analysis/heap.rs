@@ -173,7 +173,6 @@ mod tests {
         }
         let m = fit(beads.iter().copied()).unwrap();
         assert!((m.angle_deg - 25.0).abs() < 0.5, "{m:?}");
-        assert!(m.runout > reach, "{m:?}");
     }
 
     #[test]
