@@ -59,7 +59,8 @@ pub fn uehara_point(r: &RunInfo) -> Option<scaling::Point> {
     })
 }
 
-fn mean_sd(x: &[f64]) -> Option<(f64, f64)> {
+/// Mean and sample standard deviation (0 for one value).
+pub(super) fn mean_sd(x: &[f64]) -> Option<(f64, f64)> {
     if x.is_empty() {
         return None;
     }

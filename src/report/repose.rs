@@ -10,26 +10,12 @@ use plotters::prelude::*;
 
 use super::data::{RunInfo, SweepData};
 use super::figures::{DE, FONT, Figure, FigureSink, H, W};
+use super::impact::mean_sd;
 use super::{ReportError, esc};
 use crate::analysis::heap::HeapMetrics;
 
 fn heap_of(r: &RunInfo) -> Option<&HeapMetrics> {
     r.meta.as_ref()?.heap.as_ref()
-}
-
-/// Mean and sample standard deviation (0 for one value).
-fn mean_sd(x: &[f64]) -> Option<(f64, f64)> {
-    if x.is_empty() {
-        return None;
-    }
-    let n = x.len() as f64;
-    let m = x.iter().sum::<f64>() / n;
-    let sd = if x.len() > 1 {
-        (x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
-    } else {
-        0.0
-    };
-    Some((m, sd))
 }
 
 /// One sweep point's heaps.
