@@ -51,6 +51,111 @@ pub struct BenchResult {
     pub stage_large_us: f64,
 }
 
+/// What `cannonball bench` was asked.
+#[derive(Debug, Clone)]
+pub struct BenchRequest {
+    /// Beads in the bed.
+    pub beads: usize,
+    pub settle_steps: u64,
+    pub impact_steps: u64,
+    /// Threads of the multi-thread figures (none: all cores).
+    pub threads: Option<usize>,
+    /// Verlet skin [m] (none: the parameter default).
+    pub skin: Option<f64>,
+    /// The scheme's name (`beeman`, `verlet`, `symplectic_euler`, `gear`).
+    pub scheme: String,
+}
+
+/// [`run`] with the request's defaults resolved; an unknown scheme is an
+/// error naming the ones there are.
+pub fn run_request(req: &BenchRequest) -> Result<BenchResult, String> {
+    let n = req
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let Some(scheme) = Scheme::ALL.into_iter().find(|s| s.name() == req.scheme) else {
+        return Err(format!(
+            "--scheme {}: expected one of {}",
+            req.scheme,
+            Scheme::ALL.map(|s| s.name()).join(", ")
+        ));
+    };
+    Ok(run(
+        req.beads,
+        req.settle_steps,
+        req.impact_steps,
+        n,
+        req.skin,
+        scheme,
+    ))
+}
+
+impl std::fmt::Display for BenchResult {
+    /// The text `cannonball bench` prints.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let r = self;
+        writeln!(
+            f,
+            "cannonball bench: {} beads, paper model, {}, dt = 1e-5 s",
+            r.beads, r.scheme
+        )?;
+        writeln!(
+            f,
+            "  settle  1 thread : {:.3e} particle-steps/s ({} steps)",
+            r.settle_1t, r.settle_steps
+        )?;
+        writeln!(
+            f,
+            "  impact  1 thread : {:.3e} particle-steps/s ({} steps)",
+            r.impact_1t, r.impact_steps
+        )?;
+        writeln!(
+            f,
+            "  settle {:2} threads: {:.3e} particle-steps/s ({:.2}x)",
+            r.threads,
+            r.settle_nt,
+            r.settle_nt / r.settle_1t
+        )?;
+        writeln!(
+            f,
+            "  impact {:2} threads: {:.3e} particle-steps/s ({:.2}x)",
+            r.threads,
+            r.impact_nt,
+            r.impact_nt / r.impact_1t
+        )?;
+        writeln!(
+            f,
+            "  peak memory      : {:.1} MiB",
+            r.peak_rss_bytes as f64 / 1048576.0
+        )?;
+        writeln!(
+            f,
+            "  1 vs {} threads bit-identical: {}{}",
+            r.threads,
+            r.identical,
+            if r.identical {
+                String::new()
+            } else {
+                format!(" ({} differ)", r.differences.join(", "))
+            }
+        )?;
+        writeln!(
+            f,
+            "  per CPU second   : settle {:.3e}, impact {:.3e} (1 thread)",
+            r.settle_1t_cpu, r.impact_1t_cpu
+        )?;
+        writeln!(
+            f,
+            "  list rebuilds    : settle {}, impact {} ({} pairs listed at the end)",
+            r.settle_list_builds, r.impact_list_builds, r.impact_pairs
+        )?;
+        writeln!(
+            f,
+            "  impact stages    : list build {:.2} µs, pair pass {:.2} µs, gather + integrate {:.2} µs, ball {:.2} µs per step (1 thread, timed run)",
+            r.stage_list_us, r.stage_pair_us, r.stage_gather_us, r.stage_large_us
+        )
+    }
+}
+
 /// Peak resident memory of this process (VmHWM), bytes.
 pub fn peak_rss_bytes() -> u64 {
     std::fs::read_to_string("/proc/self/status")

@@ -26,6 +26,7 @@ mod rerun;
 mod run;
 pub mod slurm;
 mod status;
+mod submit;
 mod summarise;
 mod task;
 
@@ -40,6 +41,9 @@ pub use run::{
 };
 pub use slurm::Slurm;
 pub use status::{SweepStatus, active_slurm_tasks, status};
+pub use submit::{
+    Allow, Checked, ExecutorKind, JobTable, SlurmRequest, Submission, SweepRequest, submit,
+};
 pub use summarise::{SweepSummary, finish, read_meta, summarise};
 pub use task::{run_unit, task_threads};
 
