@@ -102,7 +102,9 @@ pub fn read_entry(dir: &Path) -> Result<Option<PreparedBed>, ExecError> {
     let df = store::read_parquet(&series)?;
     let samples = store::samples_from_frame(&df).map_err(|e| bad(&series, e))?;
     // Columns the writer no longer writes, or new ones it would: a miss.
-    let has_ball = df.column("ball_speed").is_ok();
+    let has_ball = df
+        .column(crate::store::Observable::BallSpeed.name())
+        .is_ok();
     let want = store::series_frame(&[], has_ball).map_err(|e| bad(&series, e))?;
     if want.get_column_names() != df.get_column_names() {
         return Err(bad(

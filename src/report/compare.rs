@@ -20,6 +20,7 @@ use super::figures::{
 use super::page::flatten;
 use super::{ReportError, esc};
 use crate::store::write_atomic;
+use crate::store::{Metric, Observable};
 
 /// The instants the side-by-side table reads the curves at [s] (the study's
 /// Figs 7–8 are read there in the README).
@@ -51,16 +52,16 @@ impl Side {
         })
     }
 
-    fn band(&self, p: &Point, obs: &str) -> Option<&Band> {
+    fn band(&self, p: &Point, obs: Observable) -> Option<&Band> {
         self.agg
             .bands
-            .get(&(p.point, obs.to_string()))
+            .get(&(p.point, obs.name().to_string()))
             .filter(|b| !b.t.is_empty())
     }
 
     /// Per done run of point `p`: `obs` at the sample nearest `t` (within
     /// half the run's sample interval).
-    fn values_at(&self, p: &Point, obs: &str, t: f64) -> Vec<f64> {
+    fn values_at(&self, p: &Point, obs: Observable, t: f64) -> Vec<f64> {
         let d = &self.data;
         d.series
             .iter()
@@ -72,26 +73,29 @@ impl Side {
                 if (s.t_bin[i] - t).abs() > half {
                     return None;
                 }
-                s.cols.get(obs)?[i]
+                s.cols.get(obs.name())?[i]
             })
             .collect()
     }
 
     /// (mean, sample std (ddof = 1; 0 for one run), n) of `obs` at `t`.
-    pub fn stat_at(&self, p: &Point, obs: &str, t: f64) -> Option<(f64, f64, usize)> {
+    pub fn stat_at(&self, p: &Point, obs: Observable, t: f64) -> Option<(f64, f64, usize)> {
         mean_std(&self.values_at(p, obs, t))
     }
 
-    /// (mean, std, n) of a per-run metric of the report (`data::METRICS`).
-    pub fn metric(&self, p: &Point, m: &str) -> Option<(f64, f64, usize)> {
-        let (mu, s, n) = self.agg.point_metrics.get(&(p.point, m.to_string()))?;
+    /// (mean, std, n) of a per-run metric of the report.
+    pub fn metric(&self, p: &Point, m: Metric) -> Option<(f64, f64, usize)> {
+        let (mu, s, n) = self
+            .agg
+            .point_metrics
+            .get(&(p.point, m.name().to_string()))?;
         Some(((*mu)?, s.unwrap_or(0.0), *n as usize))
     }
 
     /// The later kinetic-energy hump of point `p` on its arithmetic-mean
     /// curve ([`later_hump`]); `None` when it only decays.
     pub fn later_hump(&self, p: &Point) -> Option<(f64, f64)> {
-        let b = self.band(p, "kinetic_energy")?;
+        let b = self.band(p, Observable::KineticEnergy)?;
         later_hump(&b.t, &b.mean)
     }
 }
@@ -337,14 +341,14 @@ pub fn build_compare(a: &Path, b: &Path, out: &Path) -> Result<PathBuf, ReportEr
     // Overlays: every swept value, both sides.
     for (obs, short, what, ylab, mirror) in [
         (
-            "kinetic_energy",
+            Observable::KineticEnergy,
             "ke",
             "Kinetic energy",
             "kinetic energy [J]",
             "Figs 7, 11, 15, 19",
         ),
         (
-            "ball_speed",
+            Observable::BallSpeed,
             "speed",
             "Ball speed",
             "ball speed [m/s]",
@@ -384,12 +388,17 @@ pub fn build_compare(a: &Path, b: &Path, out: &Path) -> Result<PathBuf, ReportEr
         let v = value_of(*pa, *pb);
         for (obs, short, what, ylab) in [
             (
-                "kinetic_energy",
+                Observable::KineticEnergy,
                 "ke",
                 "Kinetic energy",
                 "kinetic energy [J]",
             ),
-            ("ball_speed", "speed", "Ball speed", "ball speed [m/s]"),
+            (
+                Observable::BallSpeed,
+                "speed",
+                "Ball speed",
+                "ball speed [m/s]",
+            ),
         ] {
             let mut curves: Vec<(String, RGBColor, &Band)> = Vec::new();
             if let Some(b) = pa.and_then(|p| sa.band(p, obs)) {
@@ -425,37 +434,37 @@ pub fn build_compare(a: &Path, b: &Path, out: &Path) -> Result<PathBuf, ReportEr
             "tstab",
             "Time to stabilisation (the stop rule)",
             "time [s]",
-            &|s: &Side, p: &Point| s.metric(p, "time_to_stabilisation"),
+            &|s: &Side, p: &Point| s.metric(p, Metric::TimeToStabilisation),
         ),
         (
             "settled",
             "Bed settled (KE below 1e-4 of its peak for good)",
             "time [s]",
-            &|s: &Side, p: &Point| s.metric(p, "bed_settle_time"),
+            &|s: &Side, p: &Point| s.metric(p, Metric::BedSettleTime),
         ),
         (
             "ke_early",
             "Kinetic energy at t = 0.01 s",
             "kinetic energy [J]",
-            &|s: &Side, p: &Point| s.stat_at(p, "kinetic_energy", KE_AT),
+            &|s: &Side, p: &Point| s.stat_at(p, Observable::KineticEnergy, KE_AT),
         ),
         (
             "speed_early",
             "Ball speed at t = 0.02 s",
             "ball speed [m/s]",
-            &|s: &Side, p: &Point| s.stat_at(p, "ball_speed", SPEED_AT),
+            &|s: &Side, p: &Point| s.stat_at(p, Observable::BallSpeed, SPEED_AT),
         ),
         (
             "ke_late",
             "Kinetic energy at t = 0.6 s",
             "kinetic energy [J]",
-            &|s: &Side, p: &Point| s.stat_at(p, "kinetic_energy", KE_LATE_AT),
+            &|s: &Side, p: &Point| s.stat_at(p, Observable::KineticEnergy, KE_LATE_AT),
         ),
         (
             "depth",
             "Maximum penetration depth",
             "max depth [m]",
-            &|s: &Side, p: &Point| s.metric(p, "max_depth"),
+            &|s: &Side, p: &Point| s.metric(p, Metric::MaxDepth),
         ),
     ];
     for (short, what, ylab, get) in summaries {
@@ -620,15 +629,15 @@ fn page(
                 .count()
                 .to_string()
         });
-        let ke = both(&|s, p| cell(s.stat_at(p, "kinetic_energy", KE_AT), 1));
-        let sp = both(&|s, p| cell(s.stat_at(p, "ball_speed", SPEED_AT), 2));
+        let ke = both(&|s, p| cell(s.stat_at(p, Observable::KineticEnergy, KE_AT), 1));
+        let sp = both(&|s, p| cell(s.stat_at(p, Observable::BallSpeed, SPEED_AT), 2));
         let hump = both(&|s, p| {
             s.later_hump(p)
                 .map_or("–".into(), |(t, e)| format!("{t:.3} ({e:.2} J)"))
         });
-        let stop = both(&|s, p| cell(s.metric(p, "time_to_stabilisation"), 3));
-        let bed = both(&|s, p| cell(s.metric(p, "bed_settle_time"), 3));
-        let late = both(&|s, p| cell(s.stat_at(p, "kinetic_energy", KE_LATE_AT), 2));
+        let stop = both(&|s, p| cell(s.metric(p, Metric::TimeToStabilisation), 3));
+        let bed = both(&|s, p| cell(s.metric(p, Metric::BedSettleTime), 3));
+        let late = both(&|s, p| cell(s.stat_at(p, Observable::KineticEnergy, KE_LATE_AT), 2));
         let _ = writeln!(
             h,
             "<tr><td>{}</td>{n}{ke}{sp}{hump}{stop}{bed}{late}</tr>",

@@ -9,40 +9,45 @@ use serde_json::Value;
 use super::ReportError;
 use crate::analysis::drag::DragStatus;
 use crate::scenario::Params;
-use crate::store::schema::{self, Meta, SweepRecord};
+use crate::store::schema::{self, Meta, Metric, Observable, SweepRecord};
 use crate::store::{GitState, Status, read_parquet};
 
 /// Observables drawn on log axes: aggregated also as geometric mean and
 /// geometric std (the statistics of ln x), which stay positive.
-pub const LOG_OBSERVABLES: [&str; 2] = ["kinetic_energy", "ball_speed"];
+pub const LOG_OBSERVABLES: [&str; 2] = {
+    let mut out = [""; 2];
+    let (mut i, mut k) = (0, 0);
+    while i < Observable::ALL.len() {
+        if Observable::ALL[i].log_axis() {
+            out[k] = Observable::ALL[i].name();
+            k += 1;
+        }
+        i += 1;
+    }
+    out
+};
 
-/// Observables aggregated per point and time.
-pub const OBSERVABLES: [&str; 9] = [
-    "kinetic_energy",
-    "potential_energy",
-    "elastic_energy",
-    "dissipated_energy",
-    "energy_residual",
-    "max_overlap_ratio",
-    "ball_speed",
-    "ball_z",
-    "ball_depth",
-];
+/// Observables aggregated per point and time: the schema's list, by name.
+pub const OBSERVABLES: [&str; 9] = {
+    let mut out = [""; 9];
+    let mut i = 0;
+    while i < out.len() {
+        out[i] = Observable::ALL[i].name();
+        i += 1;
+    }
+    out
+};
 
-/// Per-run metrics summarised per point.
-pub const METRICS: [&str; 10] = [
-    "time_to_stabilisation",
-    "bed_settle_time",
-    "max_depth",
-    "final_kinetic_energy",
-    "energy_dissipated",
-    "max_overlap_ratio",
-    "mean_kinetic_energy",
-    "mean_ball_speed",
-    // The drag law of the fitted runs (meta.json `drag`; others: none).
-    "drag_k",
-    "drag_d1",
-];
+/// Per-run metrics summarised per point: the schema's list, by name.
+pub const METRICS: [&str; 10] = {
+    let mut out = [""; 10];
+    let mut i = 0;
+    while i < out.len() {
+        out[i] = Metric::ALL[i].name();
+        i += 1;
+    }
+    out
+};
 
 /// The bed counts as settled once the total kinetic energy stays below this
 /// fraction of its peak in the shot (`bed_settle_time`).
@@ -275,7 +280,7 @@ pub fn load_run_series(path: &Path, sample_every: f64) -> Result<RunSeries, Repo
         .filter_map(|&n| f64_col(&df, n).map(|v| (n, v)))
         .collect();
     let max_overlap_all = all
-        .get("max_overlap_ratio")
+        .get(Observable::MaxOverlapRatio.name())
         .and_then(|v| v.iter().flatten().copied().reduce(f64::max));
     let mut rs = RunSeries {
         max_overlap_all,
@@ -633,58 +638,64 @@ pub fn aggregate(d: &SweepData) -> Result<Aggregates, ReportError> {
             );
         }
         let s = d.series.get(&ri);
-        let get = |n: &str| s.and_then(|s| s.cols.get(n));
+        let get = |o: Observable| s.and_then(|s| s.cols.get(o.name()));
         let total: Option<Vec<Option<f64>>> = s.map(|s| {
             (0..s.idx.len())
                 .map(|i| {
-                    let a = s.cols["kinetic_energy"][i]?;
-                    let b = s.cols["potential_energy"][i].unwrap_or(0.0);
-                    let c = s.cols["elastic_energy"][i].unwrap_or(0.0);
+                    let a = s.cols[Observable::KineticEnergy.name()][i]?;
+                    let b = s.cols[Observable::PotentialEnergy.name()][i].unwrap_or(0.0);
+                    let c = s.cols[Observable::ElasticEnergy.name()][i].unwrap_or(0.0);
                     Some(a + b + c)
                 })
                 .collect()
         });
-        let maxv = |n: &str| get(n).and_then(|v| v.iter().flatten().copied().reduce(f64::max));
-        let meanv = |n: &str| {
-            get(n).and_then(|v| {
+        let maxv =
+            |o: Observable| get(o).and_then(|v| v.iter().flatten().copied().reduce(f64::max));
+        let meanv = |o: Observable| {
+            get(o).and_then(|v| {
                 let x: Vec<f64> = v.iter().flatten().copied().collect();
                 (!x.is_empty()).then(|| x.iter().sum::<f64>() / x.len() as f64)
             })
         };
         let done = s.is_some();
-        mv.get_mut("time_to_stabilisation")
-            .unwrap()
-            .push(if done { r.shot_time } else { None });
-        mv.get_mut("bed_settle_time")
-            .unwrap()
-            .push(s.and_then(|s| settle_time(&s.t, &s.cols["kinetic_energy"], SETTLE_FRACTION)));
-        mv.get_mut("max_depth").unwrap().push(maxv("ball_depth"));
-        mv.get_mut("final_kinetic_energy")
-            .unwrap()
-            .push(get("kinetic_energy").and_then(|v| v.iter().rev().flatten().next().copied()));
-        mv.get_mut("energy_dissipated")
-            .unwrap()
-            .push(total.and_then(|e| {
+        let mut push = |m: Metric, x: Option<f64>| mv.get_mut(m.name()).unwrap().push(x);
+        push(
+            Metric::TimeToStabilisation,
+            if done { r.shot_time } else { None },
+        );
+        push(
+            Metric::BedSettleTime,
+            s.and_then(|s| {
+                settle_time(
+                    &s.t,
+                    &s.cols[Observable::KineticEnergy.name()],
+                    SETTLE_FRACTION,
+                )
+            }),
+        );
+        push(Metric::MaxDepth, maxv(Observable::BallDepth));
+        push(
+            Metric::FinalKineticEnergy,
+            get(Observable::KineticEnergy).and_then(|v| v.iter().rev().flatten().next().copied()),
+        );
+        push(
+            Metric::EnergyDissipated,
+            total.and_then(|e| {
                 let a = e.iter().flatten().next()?;
                 let b = e.iter().rev().flatten().next()?;
                 Some(a - b)
-            }));
-        mv.get_mut("max_overlap_ratio")
-            .unwrap()
-            .push(s.and_then(|s| s.max_overlap_all));
-        mv.get_mut("mean_kinetic_energy")
-            .unwrap()
-            .push(meanv("kinetic_energy"));
-        mv.get_mut("mean_ball_speed")
-            .unwrap()
-            .push(meanv("ball_speed"));
+            }),
+        );
+        push(Metric::MaxOverlapRatio, s.and_then(|s| s.max_overlap_all));
+        push(Metric::MeanKineticEnergy, meanv(Observable::KineticEnergy));
+        push(Metric::MeanBallSpeed, meanv(Observable::BallSpeed));
         let drag = r
             .meta
             .as_ref()
             .and_then(|m| m.drag.as_ref())
             .filter(|m| m.status == DragStatus::Fitted);
-        mv.get_mut("drag_k").unwrap().push(drag.and_then(|m| m.k));
-        mv.get_mut("drag_d1").unwrap().push(drag.and_then(|m| m.d1));
+        push(Metric::DragK, drag.and_then(|m| m.k));
+        push(Metric::DragD1, drag.and_then(|m| m.d1));
     }
     let n = m_run.len();
     let mut cols = id_columns(m_run, m_point, m_rep, &d.axis_columns, m_axis);

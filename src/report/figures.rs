@@ -12,6 +12,7 @@ use super::data::{Aggregates, Band, Point, SETTLE_FRACTION, SweepData, value_tex
 use super::{ReportError, esc};
 use crate::scenario::params::Material;
 use crate::store::write_atomic;
+use crate::store::{Metric, Observable};
 
 /// One figure of the page.
 #[derive(Debug, Clone)]
@@ -769,7 +770,7 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
     let t_max = a.t_max.max(1e-9);
     let reps = |p: usize| -> usize {
         a.bands
-            .get(&(p, "kinetic_energy".to_string()))
+            .get(&(p, Observable::KineticEnergy.name().to_string()))
             .and_then(|b| b.count.iter().max().copied())
             .unwrap_or(0) as usize
     };
@@ -792,13 +793,13 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
     for p in &d.points {
         let label = p.label();
         let n = reps(p.point);
-        let band = |obs: &str| {
+        let band = |obs: Observable| {
             a.bands
-                .get(&(p.point, obs.to_string()))
+                .get(&(p.point, obs.name().to_string()))
                 .filter(|b| !b.t.is_empty())
         };
         let title = format!("Kinetic energy vs time — {label}");
-        let svg = band("kinetic_energy")
+        let svg = band(Observable::KineticEnergy)
             .map(|b| {
                 band_chart(
                     &[(label.clone(), color(0), b)],
@@ -827,7 +828,7 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
             &title,
         )?;
         let title = format!("Ball speed vs time — {label}");
-        let svg = band("ball_speed")
+        let svg = band(Observable::BallSpeed)
             .map(|b| {
                 lin_log_chart(
                     &title,
@@ -850,7 +851,7 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
             svg,
             &title,
         )?;
-        if band("ball_depth").is_some() {
+        if band(Observable::BallDepth).is_some() {
             let title = format!("Ball depth vs time — {label}");
             sink.emit(
                 &format!("depth_p{}", p.point),
@@ -879,12 +880,12 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
         } else {
             format!(" — {panel}")
         };
-        let curves_of = |obs: &str| -> Vec<(String, RGBColor, &Band)> {
+        let curves_of = |obs: Observable| -> Vec<(String, RGBColor, &Band)> {
             pts.iter()
                 .enumerate()
                 .filter_map(|(i, p)| {
                     a.bands
-                        .get(&(p.point, obs.to_string()))
+                        .get(&(p.point, obs.name().to_string()))
                         .filter(|b| !b.t.is_empty())
                         .map(|b| (legend_of(p, &panel), color(i), b))
                 })
@@ -892,7 +893,7 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
         };
         // Kinetic energy: geometric means on log y.
         let title = format!("Kinetic energy vs time{suffix}");
-        let curves = curves_of("kinetic_energy");
+        let curves = curves_of(Observable::KineticEnergy);
         let svg = if curves.is_empty() {
             Ok(None)
         } else {
@@ -921,7 +922,7 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
             &title,
         )?;
         let title = format!("Ball speed vs time{suffix}");
-        let curves = curves_of("ball_speed");
+        let curves = curves_of(Observable::BallSpeed);
         let svg = if curves.is_empty() {
             Ok(None)
         } else {
@@ -938,7 +939,7 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
             &title,
         )?;
         let title = format!("Mean ball depth (penetration below the bed surface) vs time{suffix}");
-        let curves = curves_of("ball_depth");
+        let curves = curves_of(Observable::BallDepth);
         let svg = if curves.is_empty() {
             Ok(None)
         } else {
@@ -968,11 +969,11 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
         )?;
 
         let (xs, xl) = x_positions(&pts, &x_keys);
-        let series_of = |metric: &str| -> Vec<(f64, f64, f64)> {
+        let series_of = |metric: Metric| -> Vec<(f64, f64, f64)> {
             pts.iter()
                 .zip(&xs)
                 .filter_map(|(p, &x)| {
-                    let (m, s, _) = a.point_metrics.get(&(p.point, metric.to_string()))?;
+                    let (m, s, _) = a.point_metrics.get(&(p.point, metric.name().to_string()))?;
                     Some((x, (*m)?, s.unwrap_or(0.0)))
                 })
                 .collect()
@@ -984,12 +985,12 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
             (
                 "stop rule fired (the study's measure)".to_string(),
                 color(0),
-                series_of("time_to_stabilisation"),
+                series_of(Metric::TimeToStabilisation),
             ),
             (
                 format!("bed settled: KE < {SETTLE_FRACTION:.0e} × peak for good"),
                 color(3),
-                series_of("bed_settle_time"),
+                series_of(Metric::BedSettleTime),
             ),
         ]
         .into_iter()
@@ -1012,42 +1013,42 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
         )?;
         for (metric, short, ylab, what, mirror) in [
             (
-                "mean_kinetic_energy",
+                Metric::MeanKineticEnergy,
                 "sum_ke",
                 "time-mean kinetic energy [J]",
                 "Mean kinetic energy over the shot",
                 Some("Figs 7, 12, 20"),
             ),
             (
-                "mean_ball_speed",
+                Metric::MeanBallSpeed,
                 "sum_speed",
                 "time-mean ball speed [m/s]",
                 "Mean ball speed over the shot",
                 Some("Figs 8, 12, 20"),
             ),
             (
-                "max_depth",
+                Metric::MaxDepth,
                 "sum_depth",
                 "max penetration depth [m]",
                 "Maximum penetration depth",
                 None,
             ),
             (
-                "energy_dissipated",
+                Metric::EnergyDissipated,
                 "sum_dissipated",
                 "energy dissipated [J]",
                 "Energy dissipated in the shot",
                 None,
             ),
             (
-                "drag_k",
+                Metric::DragK,
                 "sum_drag_k",
                 "k [N/m]",
                 "Drag-law k (Katsuragi–Durian, fitted runs)",
                 None,
             ),
             (
-                "drag_d1",
+                Metric::DragD1,
                 "sum_drag_d1",
                 "d₁ [m]",
                 "Drag-law d₁ (Katsuragi–Durian, fitted runs)",
@@ -1055,7 +1056,7 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
             ),
         ] {
             // The drag law's summaries only for sweeps with a fitted run.
-            if metric.starts_with("drag_") && !has_drag {
+            if matches!(metric, Metric::DragK | Metric::DragD1) && !has_drag {
                 continue;
             }
             let pts_e = series_of(metric);

@@ -17,6 +17,7 @@ use super::{ReportError, esc};
 use crate::analysis::drag::{self, DragMetrics, DragStatus};
 use crate::analysis::scaling::{self, Estimate, UEHARA};
 use crate::scenario::params::{MassRule, Params};
+use crate::store::Observable;
 
 fn drag_of(r: &RunInfo) -> Option<&DragMetrics> {
     r.meta.as_ref()?.drag.as_ref()
@@ -131,7 +132,7 @@ pub(super) fn depth_law_svg(
         let Some(z) = d
             .series
             .get(&ri)
-            .and_then(|s| Some((&s.t, s.cols.get("ball_depth")?)))
+            .and_then(|s| Some((&s.t, s.cols.get(Observable::BallDepth.name())?)))
         else {
             continue;
         };

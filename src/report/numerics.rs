@@ -22,6 +22,7 @@ use super::figures::{DE, Figure, FigureSink};
 use super::{ReportError, esc};
 use crate::engine::run::Instability;
 use crate::scenario::params::Scheme;
+use crate::store::Observable;
 use crate::store::Status;
 
 const W: u32 = 640;
@@ -214,9 +215,9 @@ struct Ball {
 }
 
 fn ball_of(s: &RunSeries) -> Option<Ball> {
-    let z = s.cols.get("ball_z")?;
-    let v = s.cols.get("ball_speed")?;
-    let depth = s.cols.get("ball_depth")?;
+    let z = s.cols.get(Observable::BallZ.name())?;
+    let v = s.cols.get(Observable::BallSpeed.name())?;
+    let depth = s.cols.get(Observable::BallDepth.name())?;
     let mut b = Ball {
         t: Vec::new(),
         z: Vec::new(),

@@ -11,6 +11,7 @@ use super::data::{Aggregates, SETTLE_FRACTION, SweepData, value_text};
 use super::esc;
 use super::figures::Figure;
 use crate::scenario::Params;
+use crate::store::Metric;
 
 /// Flatten a JSON object into dotted keys.
 pub fn flatten(v: &Value, prefix: &str, out: &mut BTreeMap<String, Value>) {
@@ -171,7 +172,7 @@ pub fn render(d: &SweepData, a: &Aggregates, figs: &[Figure], numerics: &str) ->
     let has_drag = a
         .point_metrics
         .iter()
-        .any(|((_, k), v)| k == "drag_k" && v.0.is_some());
+        .any(|((_, k), v)| k == Metric::DragK.name() && v.0.is_some());
     let _ = writeln!(
         h,
         "<h2 id=\"results\">Results</h2>\n<p>Per point: mean ± 1 sample std (ddof = 1) over the done repetitions (n). <em>Bed settled</em>: the time after which the total kinetic energy stays below {SETTLE_FRACTION:.0e} of its peak in the shot (n counts the runs that got there before they stopped). <em>Stop rule</em>: when the shot's stop rule fired, the study's \"time to stabilisation\" (never before <code>stop.min_time</code>).</p>\n<table><tr><th>point</th><th>values</th><th>n</th><th>bed settled [s] (n)</th><th>stop rule [s]</th><th>max depth [m]</th><th>final KE [J]</th><th>energy dissipated [J]</th><th>max overlap ratio [-]</th>{}</tr>",
@@ -182,8 +183,8 @@ pub fn render(d: &SweepData, a: &Aggregates, figs: &[Figure], numerics: &str) ->
         }
     );
     for p in &d.points {
-        let get = |m: &str| a.point_metrics.get(&(p.point, m.to_string()));
-        let cell = |m: &str| -> String {
+        let get = |m: Metric| a.point_metrics.get(&(p.point, m.name().to_string()));
+        let cell = |m: Metric| -> String {
             match get(m) {
                 Some((Some(mu), s, _)) => match s {
                     Some(s) => format!("{mu:.4} ± {s:.2}"),
@@ -192,7 +193,7 @@ pub fn render(d: &SweepData, a: &Aggregates, figs: &[Figure], numerics: &str) ->
                 _ => "–".into(),
             }
         };
-        let sci = |m: &str| -> String {
+        let sci = |m: Metric| -> String {
             match get(m) {
                 Some((Some(mu), s, _)) => match s {
                     Some(s) => format!("{mu:.3e} ± {s:.1e}"),
@@ -201,21 +202,25 @@ pub fn render(d: &SweepData, a: &Aggregates, figs: &[Figure], numerics: &str) ->
                 _ => "–".into(),
             }
         };
-        let n = get("final_kinetic_energy").map_or(0, |x| x.2);
-        let n_bed = get("bed_settle_time").map_or(0, |x| x.2);
+        let n = get(Metric::FinalKineticEnergy).map_or(0, |x| x.2);
+        let n_bed = get(Metric::BedSettleTime).map_or(0, |x| x.2);
         let _ = writeln!(
             h,
             "<tr><td>{}</td><td>{}</td><td>{n}</td><td>{} ({n_bed})</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>{}</tr>",
             p.point,
             esc(&p.label()),
-            cell("bed_settle_time"),
-            cell("time_to_stabilisation"),
-            cell("max_depth"),
-            sci("final_kinetic_energy"),
-            sci("energy_dissipated"),
-            sci("max_overlap_ratio"),
+            cell(Metric::BedSettleTime),
+            cell(Metric::TimeToStabilisation),
+            cell(Metric::MaxDepth),
+            sci(Metric::FinalKineticEnergy),
+            sci(Metric::EnergyDissipated),
+            sci(Metric::MaxOverlapRatio),
             if has_drag {
-                format!("<td>{}</td><td>{}</td>", sci("drag_k"), sci("drag_d1"))
+                format!(
+                    "<td>{}</td><td>{}</td>",
+                    sci(Metric::DragK),
+                    sci(Metric::DragD1)
+                )
             } else {
                 String::new()
             }

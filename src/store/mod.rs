@@ -8,7 +8,7 @@
 pub mod schema;
 pub mod xyz;
 
-pub use schema::{GitState, Meta, Status};
+pub use schema::{GitState, Meta, Metric, Observable, Status};
 
 use std::path::{Path, PathBuf};
 
@@ -91,46 +91,6 @@ pub fn run_id(p: &Params) -> String {
     short_hash(&identity_value(p))
 }
 
-type Getter = fn(&Obs) -> f64;
-type Setter = fn(&mut Obs, f64);
-
-/// The `f64` observables of a sample, one series column each, in column
-/// order: the one list that [`series_frame`] writes and [`samples_from_frame`]
-/// reads back, so a new observable is one line here.
-const OBS_COLUMNS: &[(&str, Getter, Setter)] = &[
-    ("t", |o| o.t, |o, x| o.t = x),
-    (
-        "kinetic_energy",
-        |o| o.kinetic_energy,
-        |o, x| o.kinetic_energy = x,
-    ),
-    (
-        "potential_energy",
-        |o| o.potential_energy,
-        |o, x| o.potential_energy = x,
-    ),
-    (
-        "elastic_energy",
-        |o| o.elastic_energy,
-        |o, x| o.elastic_energy = x,
-    ),
-    (
-        "max_overlap_ratio",
-        |o| o.max_overlap_ratio,
-        |o, x| o.max_overlap_ratio = x,
-    ),
-    (
-        "dissipated_energy",
-        |o| o.dissipated_energy,
-        |o, x| o.dissipated_energy = x,
-    ),
-    (
-        "energy_residual",
-        |o| o.energy_residual,
-        |o, x| o.energy_residual = x,
-    ),
-];
-
 /// The series of a run as a frame: one row per sample, both phases, ball
 /// columns only when the scene has a ball (null in the settle phase).
 pub fn series_frame(samples: &[Sample], has_ball: bool) -> PolarsResult<DataFrame> {
@@ -142,10 +102,17 @@ pub fn series_frame(samples: &[Sample], has_ball: bool) -> PolarsResult<DataFram
             .map(|s| s.phase.name())
             .collect::<Vec<&str>>(),
     )];
-    for (name, get, _) in OBS_COLUMNS {
+    cols.push(Column::new(
+        "t".into(),
+        samples.iter().map(|s| s.obs.t).collect::<Vec<f64>>(),
+    ));
+    for o in Observable::BED {
         cols.push(Column::new(
-            (*name).into(),
-            samples.iter().map(|s| get(&s.obs)).collect::<Vec<f64>>(),
+            o.name().into(),
+            samples
+                .iter()
+                .map(|s| o.of(&s.obs).expect("a bed observable"))
+                .collect::<Vec<f64>>(),
         ));
     }
     cols.push(Column::new(
@@ -153,15 +120,15 @@ pub fn series_frame(samples: &[Sample], has_ball: bool) -> PolarsResult<DataFram
         samples.iter().map(|s| s.obs.contacts).collect::<Vec<u64>>(),
     ));
     if has_ball {
-        let opt = |name: &str, f: &dyn Fn(&Sample) -> Option<f64>| -> Column {
-            Column::new(
-                name.into(),
-                samples.iter().map(f).collect::<Vec<Option<f64>>>(),
-            )
-        };
-        cols.push(opt("ball_speed", &|s| s.obs.ball.map(|b| b.speed)));
-        cols.push(opt("ball_z", &|s| s.obs.ball.map(|b| b.z)));
-        cols.push(opt("ball_depth", &|s| s.obs.ball.and_then(|b| b.depth)));
+        for o in Observable::BALL {
+            cols.push(Column::new(
+                o.name().into(),
+                samples
+                    .iter()
+                    .map(|s| o.of(&s.obs))
+                    .collect::<Vec<Option<f64>>>(),
+            ));
+        }
     }
     DataFrame::new(n, cols)
 }
@@ -174,15 +141,17 @@ pub fn samples_from_frame(df: &DataFrame) -> PolarsResult<Vec<Sample>> {
     let n = df.height();
     let phase = df.column("phase")?.str()?.clone();
     let contacts = df.column("contacts")?.u64()?.clone();
-    let obs: Vec<(Setter, Float64Chunked)> = OBS_COLUMNS
+    let t = df.column("t")?.f64()?.clone();
+    let obs: Vec<(Observable, Float64Chunked)> = Observable::BED
         .iter()
-        .map(|(name, _, set)| Ok((*set, df.column(name)?.f64()?.clone())))
+        .map(|&o| Ok((o, df.column(o.name())?.f64()?.clone())))
         .collect::<PolarsResult<_>>()?;
-    let ball = match df.column("ball_speed") {
+    let [speed, z, depth] = Observable::BALL.map(Observable::name);
+    let ball = match df.column(speed) {
         Ok(c) => Some((
             c.f64()?.clone(),
-            df.column("ball_z")?.f64()?.clone(),
-            df.column("ball_depth")?.f64()?.clone(),
+            df.column(z)?.f64()?.clone(),
+            df.column(depth)?.f64()?.clone(),
         )),
         Err(_) => None,
     };
@@ -194,7 +163,7 @@ pub fn samples_from_frame(df: &DataFrame) -> PolarsResult<Vec<Sample>> {
             other => polars_bail!(ComputeError: "series row {i}: unknown phase {other:?}"),
         };
         let mut o = Obs {
-            t: 0.0,
+            t: t.get(i).ok_or_else(|| missing("t"))?,
             kinetic_energy: 0.0,
             potential_energy: 0.0,
             elastic_energy: 0.0,
@@ -204,15 +173,15 @@ pub fn samples_from_frame(df: &DataFrame) -> PolarsResult<Vec<Sample>> {
             contacts: contacts.get(i).ok_or_else(|| missing("contacts"))?,
             ball: None,
         };
-        for ((name, _, _), (set, col)) in OBS_COLUMNS.iter().zip(&obs) {
-            set(&mut o, col.get(i).ok_or_else(|| missing(name))?);
+        for (ob, col) in &obs {
+            ob.set(&mut o, col.get(i).ok_or_else(|| missing(ob.name()))?);
         }
         if let Some((speed, z, depth)) = &ball
             && let Some(speed) = speed.get(i)
         {
             o.ball = Some(BallObs {
                 speed,
-                z: z.get(i).ok_or_else(|| missing("ball_z"))?,
+                z: z.get(i).ok_or_else(|| missing(Observable::BallZ.name()))?,
                 depth: depth.get(i),
             });
         }

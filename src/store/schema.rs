@@ -37,6 +37,162 @@ pub enum SchemaError {
     },
 }
 
+/// An observable of a run's series: the one list the engine's observer
+/// fills ([`Obs`](crate::engine::Obs)), the store writes as a column of
+/// `series.parquet` and the report aggregates and draws. A name is written
+/// once, here; elsewhere a misspelt observable is a compile error, not an
+/// empty figure.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Observable {
+    KineticEnergy,
+    PotentialEnergy,
+    ElasticEnergy,
+    DissipatedEnergy,
+    EnergyResidual,
+    MaxOverlapRatio,
+    BallSpeed,
+    BallZ,
+    BallDepth,
+}
+
+impl Observable {
+    /// Every observable, in the report's order.
+    pub const ALL: [Observable; 9] = [
+        Observable::KineticEnergy,
+        Observable::PotentialEnergy,
+        Observable::ElasticEnergy,
+        Observable::DissipatedEnergy,
+        Observable::EnergyResidual,
+        Observable::MaxOverlapRatio,
+        Observable::BallSpeed,
+        Observable::BallZ,
+        Observable::BallDepth,
+    ];
+    /// The observables of every scene, in `series.parquet`'s column order
+    /// (after `phase` and `t`; `contacts` follows them).
+    pub const BED: [Observable; 6] = [
+        Observable::KineticEnergy,
+        Observable::PotentialEnergy,
+        Observable::ElasticEnergy,
+        Observable::MaxOverlapRatio,
+        Observable::DissipatedEnergy,
+        Observable::EnergyResidual,
+    ];
+    /// The ball's, written last and only in a scene with a ball (null in
+    /// the settle).
+    pub const BALL: [Observable; 3] = [
+        Observable::BallSpeed,
+        Observable::BallZ,
+        Observable::BallDepth,
+    ];
+
+    /// The column's name.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Observable::KineticEnergy => "kinetic_energy",
+            Observable::PotentialEnergy => "potential_energy",
+            Observable::ElasticEnergy => "elastic_energy",
+            Observable::DissipatedEnergy => "dissipated_energy",
+            Observable::EnergyResidual => "energy_residual",
+            Observable::MaxOverlapRatio => "max_overlap_ratio",
+            Observable::BallSpeed => "ball_speed",
+            Observable::BallZ => "ball_z",
+            Observable::BallDepth => "ball_depth",
+        }
+    }
+
+    /// Drawn on a log axis, so aggregated also as the geometric mean and
+    /// std (the statistics of ln x), which stay positive.
+    pub const fn log_axis(self) -> bool {
+        matches!(self, Observable::KineticEnergy | Observable::BallSpeed)
+    }
+
+    /// Its value in a sample (none: a ball's observable with no ball, or a
+    /// depth before the ball reaches the bed).
+    pub fn of(self, o: &crate::engine::Obs) -> Option<f64> {
+        Some(match self {
+            Observable::KineticEnergy => o.kinetic_energy,
+            Observable::PotentialEnergy => o.potential_energy,
+            Observable::ElasticEnergy => o.elastic_energy,
+            Observable::DissipatedEnergy => o.dissipated_energy,
+            Observable::EnergyResidual => o.energy_residual,
+            Observable::MaxOverlapRatio => o.max_overlap_ratio,
+            Observable::BallSpeed => o.ball?.speed,
+            Observable::BallZ => o.ball?.z,
+            Observable::BallDepth => o.ball?.depth?,
+        })
+    }
+
+    /// Set a [`BED`](Observable::BED) observable of a sample (the ball's
+    /// are set together, as [`BallObs`](crate::engine::observe::BallObs)).
+    pub fn set(self, o: &mut crate::engine::Obs, x: f64) {
+        match self {
+            Observable::KineticEnergy => o.kinetic_energy = x,
+            Observable::PotentialEnergy => o.potential_energy = x,
+            Observable::ElasticEnergy => o.elastic_energy = x,
+            Observable::DissipatedEnergy => o.dissipated_energy = x,
+            Observable::EnergyResidual => o.energy_residual = x,
+            Observable::MaxOverlapRatio => o.max_overlap_ratio = x,
+            Observable::BallSpeed | Observable::BallZ | Observable::BallDepth => {
+                unreachable!("{}: a ball observable is set with the ball's", self.name())
+            }
+        }
+    }
+}
+
+/// A per-run metric the report derives from a run's series and
+/// `meta.json`, summarised per point (the results table, the metric
+/// figures, compare).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Metric {
+    /// When the shot's stop rule held [s].
+    TimeToStabilisation,
+    /// When the shot's kinetic energy stayed below 1e-4 of its peak [s].
+    BedSettleTime,
+    /// The ball's deepest point below the surface [m].
+    MaxDepth,
+    FinalKineticEnergy,
+    /// The shot's dissipated energy [J].
+    EnergyDissipated,
+    MaxOverlapRatio,
+    MeanKineticEnergy,
+    MeanBallSpeed,
+    /// The fitted drag law's k and d₁ (`meta.json` `drag`).
+    DragK,
+    DragD1,
+}
+
+impl Metric {
+    /// Every metric, in the report's order.
+    pub const ALL: [Metric; 10] = [
+        Metric::TimeToStabilisation,
+        Metric::BedSettleTime,
+        Metric::MaxDepth,
+        Metric::FinalKineticEnergy,
+        Metric::EnergyDissipated,
+        Metric::MaxOverlapRatio,
+        Metric::MeanKineticEnergy,
+        Metric::MeanBallSpeed,
+        Metric::DragK,
+        Metric::DragD1,
+    ];
+
+    pub const fn name(self) -> &'static str {
+        match self {
+            Metric::TimeToStabilisation => "time_to_stabilisation",
+            Metric::BedSettleTime => "bed_settle_time",
+            Metric::MaxDepth => "max_depth",
+            Metric::FinalKineticEnergy => "final_kinetic_energy",
+            Metric::EnergyDissipated => "energy_dissipated",
+            Metric::MaxOverlapRatio => "max_overlap_ratio",
+            Metric::MeanKineticEnergy => "mean_kinetic_energy",
+            Metric::MeanBallSpeed => "mean_ball_speed",
+            Metric::DragK => "drag_k",
+            Metric::DragD1 => "drag_d1",
+        }
+    }
+}
+
 /// Status of a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -457,6 +613,73 @@ pub fn read_config(run_dir: &Path) -> Result<Params, SchemaError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn each_observable_reads_and_writes_its_own_field_and_its_name_once() {
+        use crate::engine::Obs;
+        use crate::engine::observe::BallObs;
+        let mut o = Obs {
+            t: 0.5,
+            kinetic_energy: 0.0,
+            potential_energy: 0.0,
+            elastic_energy: 0.0,
+            dissipated_energy: 0.0,
+            energy_residual: 0.0,
+            max_overlap_ratio: 0.0,
+            contacts: 3,
+            ball: Some(BallObs {
+                speed: 7.0,
+                z: 8.0,
+                depth: Some(9.0),
+            }),
+        };
+        for (k, ob) in Observable::BED.iter().enumerate() {
+            ob.set(&mut o, k as f64 + 1.0);
+        }
+        // Each field got its own value: the fields by name.
+        assert_eq!(
+            [
+                o.kinetic_energy,
+                o.potential_energy,
+                o.elastic_energy,
+                o.max_overlap_ratio,
+                o.dissipated_energy,
+                o.energy_residual
+            ],
+            [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
+        );
+        for (k, ob) in Observable::BED.iter().enumerate() {
+            assert_eq!(ob.of(&o), Some(k as f64 + 1.0), "{}", ob.name());
+        }
+        let ball: Vec<Option<f64>> = Observable::BALL.iter().map(|b| b.of(&o)).collect();
+        assert_eq!(ball, [Some(7.0), Some(8.0), Some(9.0)]);
+        o.ball = None;
+        assert!(Observable::BALL.iter().all(|b| b.of(&o).is_none()));
+        // BED and BALL are ALL, each once; names distinct, and the names
+        // are the Obs fields' (the series' columns).
+        let mut parts: Vec<Observable> = Observable::BED
+            .into_iter()
+            .chain(Observable::BALL)
+            .collect();
+        parts.sort();
+        let mut all = Observable::ALL.to_vec();
+        all.sort();
+        assert_eq!(parts, all);
+        let names: std::collections::BTreeSet<&str> =
+            Observable::ALL.iter().map(|o| o.name()).collect();
+        assert_eq!(names.len(), Observable::ALL.len());
+        let json = serde_json::to_value(o).unwrap();
+        for ob in Observable::BED {
+            assert!(
+                json.get(ob.name()).is_some(),
+                "{} is not a field of Obs",
+                ob.name()
+            );
+        }
+        let metrics: std::collections::BTreeSet<&str> =
+            Metric::ALL.iter().map(|m| m.name()).collect();
+        assert_eq!(metrics.len(), Metric::ALL.len());
+    }
     use crate::engine::Phase;
 
     fn meta(git: Option<GitState>) -> Meta {
