@@ -33,7 +33,9 @@ mod task;
 pub use bed_cache::{cached_bed, read_bed, write_bed};
 pub use identical::state_differences;
 pub use local::Local;
-pub use prepare::{BedPlan, BedUnit, Job, PrepareOpts, ShotUnit, StoredRun, Unit, prepare};
+pub use prepare::{
+    BedPlan, BedUnit, ExecutorKind, Job, PrepareOpts, ShotUnit, StoredRun, Unit, prepare,
+};
 pub use rerun::{Rerun, frame_differences, rerun};
 pub use run::{
     BedOrigin, BedSource, bed_from_file, default_run_dir, preflight_of, run_to_dir,
@@ -41,9 +43,7 @@ pub use run::{
 };
 pub use slurm::Slurm;
 pub use status::{SweepStatus, active_slurm_tasks, status};
-pub use submit::{
-    Allow, Checked, ExecutorKind, JobTable, SlurmRequest, Submission, SweepRequest, submit,
-};
+pub use submit::{Allow, Checked, JobTable, SlurmRequest, Submission, SweepRequest, submit};
 pub use summarise::{SweepSummary, finish, read_meta, summarise};
 pub use task::{run_unit, task_threads};
 
@@ -125,7 +125,7 @@ impl SweepOpts {
             retry_failed: self.retry_failed,
             write: true,
             move_aside: true,
-            executor: "local".into(),
+            executor: ExecutorKind::Local,
             threads: self.local().pool_size(),
             refused: self.refused.clone(),
         }

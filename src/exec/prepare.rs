@@ -25,6 +25,32 @@ use super::summarise::{now_f64, read_meta};
 pub const JOB_FORMAT: u32 = 1;
 
 /// Options of [`prepare`].
+/// Where a job runs (`job.json`'s `executor`: `local` or `slurm`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ExecutorKind {
+    /// In this process, on all cores (or `-j`).
+    #[default]
+    Local,
+    /// As Slurm job arrays (sbatch), one task per bed and per run.
+    Slurm,
+}
+
+impl ExecutorKind {
+    pub const fn name(self) -> &'static str {
+        match self {
+            ExecutorKind::Local => "local",
+            ExecutorKind::Slurm => "slurm",
+        }
+    }
+}
+
+impl std::fmt::Display for ExecutorKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 #[derive(Debug, Clone)]
 pub struct PrepareOpts {
     /// Run every run again (stored runs are moved aside, never deleted).
@@ -37,9 +63,9 @@ pub struct PrepareOpts {
     /// Move the stored runs to redo aside (false: list them only; their
     /// tasks then find them stored, `--executor slurm --dry-run`).
     pub move_aside: bool,
-    /// Which executor will run the job (`local`, `slurm`), and with how
-    /// many threads (recorded in `sweep.json`).
-    pub executor: String,
+    /// Which executor will run the job, and with how many threads
+    /// (recorded in the job).
+    pub executor: ExecutorKind,
     pub threads: usize,
     /// Runs the caller's preflight refused this time (`--skip-unstable`),
     /// stored as `refused` before the job is prepared: listed as stored
@@ -57,7 +83,7 @@ impl Default for PrepareOpts {
             retry_failed: false,
             write: true,
             move_aside: true,
-            executor: "local".into(),
+            executor: ExecutorKind::Local,
             threads: 0,
             refused: HashSet::new(),
         }
@@ -121,7 +147,7 @@ pub struct Job {
     pub host: String,
     pub pid: u32,
     pub created_unix: f64,
-    pub executor: String,
+    pub executor: ExecutorKind,
     pub threads: usize,
     /// Distinct runs of the plan.
     pub total: usize,
@@ -306,7 +332,7 @@ pub fn prepare(plan: &Plan, root: &Path, opts: &PrepareOpts) -> Result<Job, Exec
         host: store::host().to_string(),
         pid: std::process::id(),
         created_unix: now_f64(),
-        executor: opts.executor.clone(),
+        executor: opts.executor,
         threads: opts.threads,
         total: 0,
         stored: Vec::new(),

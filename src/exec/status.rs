@@ -30,7 +30,7 @@ pub struct Writing {
 #[derive(Debug, Clone, Serialize)]
 pub struct JobStatus {
     pub id: String,
-    pub executor: String,
+    pub executor: super::ExecutorKind,
     pub created_unix: f64,
     pub beds: usize,
     pub runs: usize,
@@ -173,7 +173,7 @@ pub fn status(dir: &Path) -> Result<SweepStatus, ExecError> {
         };
         st.job = Some(JobStatus {
             id: job.id.clone(),
-            executor: job.executor.clone(),
+            executor: job.executor,
             created_unix: job.created_unix,
             beds: job.beds.len(),
             runs: job.shots.len(),

@@ -8,7 +8,7 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 
 use super::{
-    BedPlan, Executed, Executor, Job, PrepareOpts, Slurm, SweepOpts, SweepSummary,
+    BedPlan, Executed, Executor, ExecutorKind, Job, PrepareOpts, Slurm, SweepOpts, SweepSummary,
     active_slurm_tasks, finish, preflight_of, prepare, store_refused,
 };
 use crate::console::{Console, Failure, say, tell};
@@ -46,16 +46,6 @@ impl Allow {
         }
         out
     }
-}
-
-/// Where a sweep runs.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub enum ExecutorKind {
-    /// In this process, on all cores (or `-j`).
-    #[default]
-    Local,
-    /// As Slurm job arrays (sbatch), one task per bed and per run.
-    Slurm,
 }
 
 /// The Slurm options of a request (see [`Slurm`]).
@@ -302,7 +292,7 @@ fn submit_slurm(
     }
     let prep = PrepareOpts {
         move_aside: !dry_run,
-        executor: "slurm".into(),
+        executor: ExecutorKind::Slurm,
         threads: sl.cpus_per_task.unwrap_or(1),
         ..opts.prepare()
     };
