@@ -149,9 +149,37 @@ impl Point {
         }
         self.axis_values
             .iter()
-            .map(|(k, v)| format!("{k} = {v}"))
+            .map(|(k, v)| format!("{k} = {}", legend_value(v)))
             .collect::<Vec<_>>()
             .join(", ")
+    }
+}
+
+/// A swept value as a legend, a panel title or a point's label prints it:
+/// as the sweep wrote it, or, for a number a generated axis computed (a
+/// `logspace` or `linspace` value: more than 10 significant digits, e.g.
+/// 0.4361026750842235), to 4 significant digits (0.4361). Tables keep the
+/// value as stored.
+pub fn legend_value(text: &str) -> String {
+    let Ok(x) = text.parse::<f64>() else {
+        return text.to_string();
+    };
+    let mantissa = text.split(['e', 'E']).next().unwrap_or("");
+    let digits: String = mantissa.chars().filter(char::is_ascii_digit).collect();
+    let significant = digits.trim_start_matches('0').trim_end_matches('0').len();
+    if significant <= 10 || !x.is_finite() || x == 0.0 {
+        return text.to_string();
+    }
+    let e = x.abs().log10().floor() as i32;
+    if (-4..6).contains(&e) {
+        let s = format!("{:.*}", (3 - e).max(0) as usize, x);
+        if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s
+        }
+    } else {
+        format!("{x:.3e}")
     }
 }
 
@@ -779,4 +807,33 @@ fn id_columns<S: AsRef<str>>(
         cols.push(Column::new(k.as_str().into(), c));
     }
     cols
+}
+
+#[cfg(test)]
+mod tests {
+    use super::legend_value;
+
+    #[test]
+    fn a_legend_prints_a_written_value_as_written_and_a_computed_one_to_4_digits() {
+        // As written: short decimals, integers, text, exponents.
+        for v in [
+            "0.9905",
+            "150",
+            "2e9",
+            "2000000.0",
+            "beeman",
+            "0.0245437",
+            "1e-5",
+        ] {
+            assert_eq!(legend_value(v), v);
+        }
+        // A logspace's values (convergence.toml's dt_limit_fraction).
+        assert_eq!(legend_value("0.4361026750842235"), "0.4361");
+        assert_eq!(legend_value("0.08292578398331537"), "0.08293");
+        assert_eq!(legend_value("0.006879010880813614"), "0.006879");
+        assert_eq!(legend_value("123.45678901234567"), "123.5");
+        assert_eq!(legend_value("1.0000000000000002"), "1");
+        assert_eq!(legend_value("3.3333333333333335e-7"), "3.333e-7");
+        assert_eq!(legend_value("-0.33333333333333337"), "-0.3333");
+    }
 }

@@ -8,7 +8,7 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::animate::{FRAME_SECONDS, SLICE_HALF, animation_svg, read_shot_frames};
-use super::data::{Aggregates, Band, Point, SETTLE_FRACTION, SweepData, value_text};
+use super::data::{Aggregates, Band, Point, SETTLE_FRACTION, SweepData, legend_value, value_text};
 use super::{ReportError, esc};
 use crate::scenario::params::Material;
 use crate::store::write_atomic;
@@ -739,7 +739,7 @@ pub fn panels(d: &SweepData) -> Vec<(String, Vec<&Point>)> {
         let label = cols
             .iter()
             .filter_map(|&i| p.axis_values.get(i))
-            .map(|(k, v)| format!("{k} = {v}"))
+            .map(|(k, v)| format!("{k} = {}", legend_value(v)))
             .collect::<Vec<_>>()
             .join(", ");
         match groups.iter_mut().find(|g| g.0 == label) {
@@ -754,8 +754,8 @@ fn legend_of(p: &Point, panel: &str) -> String {
     let l: Vec<String> = p
         .axis_values
         .iter()
-        .filter(|(k, v)| !panel.contains(&format!("{k} = {v}")))
-        .map(|(k, v)| format!("{k} = {v}"))
+        .map(|(k, v)| format!("{k} = {}", legend_value(v)))
+        .filter(|kv| !panel.contains(kv.as_str()))
         .collect();
     if l.is_empty() {
         p.label()
