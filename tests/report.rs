@@ -24,8 +24,19 @@ const T_END: f64 = 0.1;
 
 /// Remove a test's temporary folder (the parent of the sweep folder `dir`)
 /// once it passed; a failing test leaves it for a look.
+/// Remove a test's folder: the `tmp_dir` that holds `dir`. Only a folder
+/// `tmp_dir` made (named `cannonball-…`) is removed, so a test that passes
+/// the `tmp_dir` itself cannot remove the system's temp dir.
 fn cleanup(dir: &Path) {
-    if let Some(root) = dir.parent() {
+    let mine = |p: &Path| {
+        p.file_name()
+            .and_then(|n| n.to_str())
+            .is_some_and(|n| n.starts_with("cannonball-report-"))
+    };
+    if let Some(root) = [dir, dir.parent().unwrap_or(dir)]
+        .into_iter()
+        .rfind(|p| mine(p))
+    {
         let _ = std::fs::remove_dir_all(root);
     }
 }
@@ -1099,4 +1110,70 @@ fn a_sweep_records_frames_only_when_asked_and_the_report_animates_them() {
         assert_eq!(r.meta.as_ref().unwrap().git.is_some(), in_checkout);
     }
     let _ = std::fs::remove_dir_all(&root);
+}
+
+/// A sweep whose scene has no ball (a collision probe) over a generated
+/// axis: the page has no ball figures (no "no data" panels for a ball that
+/// is not there), and its legends print the generated values to 4
+/// significant digits, not the 16 they are stored with.
+#[test]
+fn a_scene_without_a_ball_gets_no_ball_figures_and_generated_values_print_short() {
+    let dir = tmp_dir("noball").join("s");
+    let text = r#"
+name = "noball"
+repetitions = 1
+[probe]
+collision = true
+speed = 1.0
+[integrator]
+scheme = "verlet"
+[stop]
+max_time = 0.005
+[output]
+sample_every = 5e-4
+[sweep]
+"integrator.dt_limit_fraction" = { logspace = [0.5, 0.05, 3] }
+"#;
+    let sc = cannonball::scenario::load_str(text, Path::new("n.toml"), &[]).unwrap();
+    let plan = cannonball::plan::expand(&sc).unwrap();
+    let root = dir.join("reports");
+    let s = cannonball::exec::sweep(
+        &plan,
+        &root,
+        &cannonball::exec::SweepOpts {
+            threads: 1,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!(s.ok(), "{s:?}");
+    let sweep = root.join("noball");
+    report::build_report(&sweep).unwrap();
+    let figs: Vec<String> = std::fs::read_dir(sweep.join("fig"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .collect();
+    assert!(figs.iter().any(|f| f.starts_with("ke_p")), "{figs:?}");
+    assert!(figs.iter().any(|f| f.starts_with("ke_overlay")), "{figs:?}");
+    for ball in ["speed_", "depth_", "sum_speed", "sum_depth"] {
+        assert!(
+            !figs.iter().any(|f| f.starts_with(ball)),
+            "{ball}: {figs:?}"
+        );
+    }
+    let html = std::fs::read_to_string(sweep.join("index.html")).unwrap();
+    assert!(!html.contains("Ball speed"), "a ball figure on the page");
+    // The middle value of the logspace, √(0.5 · 0.05) = 0.1581138830084...
+    let mid = (0.5f64 * 0.05).sqrt();
+    assert!(mid.to_string().len() > 12, "{mid}");
+    let overlay = std::fs::read_to_string(sweep.join("fig/ke_overlay_g0.svg")).unwrap();
+    assert!(
+        overlay.contains("integrator.dt_limit_fraction = 0.1581"),
+        "no short legend in the overlay"
+    );
+    for f in &figs {
+        let svg = std::fs::read_to_string(sweep.join("fig").join(f)).unwrap();
+        assert!(!svg.contains(&mid.to_string()), "{f} prints {mid}");
+    }
+    cleanup(&dir);
 }

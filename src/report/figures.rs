@@ -768,6 +768,13 @@ fn legend_of(p: &Point, panel: &str) -> String {
 pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportError> {
     let mut sink = FigureSink::new(&d.dir, "no stored run has this data")?;
     let t_max = a.t_max.max(1e-9);
+    // The ball's figures only for a sweep whose scene has a ball (a
+    // collision probe or a heap has none): a run with a ball that stored no
+    // data still gets its "no data" panel.
+    let ball = d
+        .runs
+        .iter()
+        .any(|r| r.params.ball.enabled && !r.params.probe.collision);
     let reps = |p: usize| -> usize {
         a.bands
             .get(&(p, Observable::KineticEnergy.name().to_string()))
@@ -827,6 +834,9 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
             svg,
             &title,
         )?;
+        if !ball {
+            continue;
+        }
         let title = format!("Ball speed vs time — {label}");
         let svg = band(Observable::BallSpeed)
             .map(|b| {
@@ -928,7 +938,8 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
         } else {
             lin_log_chart(&title, "ball speed [m/s]", &curves, false, t_max).map(Some)
         };
-        sink.emit(
+        if ball {
+            sink.emit(
             &format!("speed_overlay_g{g}"),
             "Overlays",
             format!(
@@ -938,6 +949,7 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
             svg,
             &title,
         )?;
+        }
         let title = format!("Mean ball depth (penetration below the bed surface) vs time{suffix}");
         let curves = curves_of(Observable::BallDepth);
         let svg = if curves.is_empty() {
@@ -957,7 +969,8 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
             )
             .map(Some)
         };
-        sink.emit(
+        if ball {
+            sink.emit(
             &format!("depth_overlay_g{g}"),
             "Overlays",
             format!(
@@ -967,6 +980,7 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
             svg,
             &title,
         )?;
+        }
 
         let (xs, xl) = x_positions(&pts, &x_keys);
         let series_of = |metric: Metric| -> Vec<(f64, f64, f64)> {
@@ -1056,7 +1070,9 @@ pub fn render_all(d: &SweepData, a: &Aggregates) -> Result<Vec<Figure>, ReportEr
             ),
         ] {
             // The drag law's summaries only for sweeps with a fitted run.
-            if matches!(metric, Metric::DragK | Metric::DragD1) && !has_drag {
+            if matches!(metric, Metric::DragK | Metric::DragD1) && !has_drag
+                || matches!(metric, Metric::MeanBallSpeed | Metric::MaxDepth) && !ball
+            {
                 continue;
             }
             let pts_e = series_of(metric);
