@@ -140,7 +140,7 @@ fn prepare_writes_the_job_and_each_runs_resolved_config() {
     );
     let s = exec::summarise(&job, &done);
     assert_eq!((s.ran, s.not_started), (4, 0));
-    assert_eq!(s.by_status.get("error"), Some(&1));
+    assert_eq!(s.by_status.get(&exec::RunEnd::Error), Some(&1));
     assert!(!d.join("pr/runs").join(victim).exists());
     // The next prepare sees three stored runs and one to run, whose bed is
     // in the cache now.

@@ -508,7 +508,12 @@ fn zipped_axes_make_one_summary_with_every_pair_labelled() {
     .replace("[stop]\n", "[stop]\nke_threshold = 1e3\ndelta_threshold = 1e3\n");
     let p = expand(&sc(&text).unwrap()).unwrap();
     let sum = exec::sweep(&p, &d, &SweepOpts::default()).unwrap();
-    assert_eq!(sum.by_status.get("done"), Some(&3), "{sum:?}");
+    assert_eq!(
+        sum.by_status
+            .get(&exec::RunEnd::Stored(cannonball::store::Status::Done)),
+        Some(&3),
+        "{sum:?}"
+    );
     cannonball::report::build_report(&d.join("zr")).unwrap();
     let fig = d.join("zr/fig");
     // The zipped keys advance together: one panel, not one per d_hi value.

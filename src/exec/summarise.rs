@@ -10,6 +10,48 @@ use crate::store::{self, Meta, Status};
 use super::prepare::Job;
 use super::{ExecError, Executed, bed_cache};
 
+/// How a run of a job ended, as a summary counts it: its stored status,
+/// or `error` (it could not be stored). Ordered by name, as the summary
+/// prints them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum RunEnd {
+    Stored(Status),
+    Error,
+}
+
+impl RunEnd {
+    pub fn name(self) -> &'static str {
+        match self {
+            RunEnd::Stored(s) => s.name(),
+            RunEnd::Error => "error",
+        }
+    }
+}
+
+impl std::fmt::Display for RunEnd {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl Ord for RunEnd {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.name().cmp(other.name())
+    }
+}
+
+impl PartialOrd for RunEnd {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl serde::Serialize for RunEnd {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
+    }
+}
+
 /// What a sweep invocation did.
 #[derive(Debug, Clone, Default, serde::Serialize)]
 pub struct SweepSummary {
@@ -22,9 +64,9 @@ pub struct SweepSummary {
     pub not_started: usize,
     /// Status name → runs of the job and skipped ones (`error`: could not
     /// be stored).
-    pub by_status: BTreeMap<String, usize>,
+    pub by_status: BTreeMap<RunEnd, usize>,
     /// (run id, status, detail) of every run that is not done.
-    pub problems: Vec<(String, String, String)>,
+    pub problems: Vec<(String, RunEnd, String)>,
     /// Beds the job settled (in the cache now), beds it found in the cache.
     pub beds_computed: usize,
     pub beds_cached: usize,
@@ -53,10 +95,10 @@ pub fn summarise(job: &Job, done: &Executed) -> SweepSummary {
         ..SweepSummary::default()
     };
     let count = |s: &mut SweepSummary, id: &str, status: Status, detail: &str| {
-        *s.by_status.entry(status.name().into()).or_default() += 1;
+        *s.by_status.entry(RunEnd::Stored(status)).or_default() += 1;
         if status != Status::Done {
             s.problems
-                .push((id.to_string(), status.name().into(), detail.to_string()));
+                .push((id.to_string(), RunEnd::Stored(status), detail.to_string()));
         }
     };
     for r in &job.stored {
@@ -73,9 +115,9 @@ pub fn summarise(job: &Job, done: &Executed) -> SweepSummary {
             s.run_wall_time_s += m.wall_time_s;
         } else if let Some((_, e)) = done.errors.iter().find(|(id, _)| id == &r.run_id) {
             s.ran += 1;
-            *s.by_status.entry("error".into()).or_default() += 1;
+            *s.by_status.entry(RunEnd::Error).or_default() += 1;
             s.problems
-                .push((r.run_id.clone(), "error".into(), e.clone()));
+                .push((r.run_id.clone(), RunEnd::Error, e.clone()));
         } else {
             s.not_started += 1;
         }
