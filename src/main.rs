@@ -23,20 +23,11 @@ struct Cli {
     cmd: Cmd,
 }
 
-/// Where a sweep runs.
-#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-enum ExecutorKind {
-    /// In this process, on all cores (or -j).
-    Local,
-    /// As Slurm job arrays (sbatch), one task per bed and per run.
-    Slurm,
-}
-
 #[derive(clap::Args)]
 struct SlurmArgs {
     /// Where the runs run.
     #[arg(long, value_enum, default_value = "local")]
-    executor: ExecutorKind,
+    executor: exec::ExecutorKind,
     /// Slurm partition.
     #[arg(long)]
     partition: Option<String>,
@@ -257,17 +248,13 @@ fn main() -> ExitCode {
             slurm,
         } => {
             let req = SweepRequest {
-                executor: match slurm.executor {
-                    ExecutorKind::Local => exec::ExecutorKind::Local,
-                    ExecutorKind::Slurm => exec::ExecutorKind::Slurm,
-                },
+                executor: slurm.executor,
                 slurm: SlurmRequest {
                     partition: slurm.partition,
                     max_parallel: slurm.max_parallel,
                     time: slurm.time,
                     cpus_per_task: slurm.cpus_per_task,
                     sbatch_args: slurm.sbatch_args,
-                    binary: None,
                 },
                 dry_run,
                 allow: Allow {

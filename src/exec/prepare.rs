@@ -25,11 +25,12 @@ use super::summarise::{now_f64, read_meta};
 pub const JOB_FORMAT: u32 = 1;
 
 /// Options of [`prepare`].
-/// Where a job runs (`job.json`'s `executor`: `local` or `slurm`).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+/// Where a job runs (`job.json`'s `executor`: `local` or `slurm`; the
+/// `--executor` values, whose help is the variants' comments).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum ExecutorKind {
-    /// In this process, on all cores (or `-j`).
+    /// In this process, on all cores (or -j).
     #[default]
     Local,
     /// As Slurm job arrays (sbatch), one task per bed and per run.

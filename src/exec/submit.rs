@@ -56,8 +56,6 @@ pub struct SlurmRequest {
     pub time: Option<String>,
     pub cpus_per_task: Option<usize>,
     pub sbatch_args: Vec<String>,
-    /// The binary the tasks run (none: this process's own).
-    pub binary: Option<PathBuf>,
 }
 
 impl SlurmRequest {
@@ -268,12 +266,10 @@ fn submit_slurm(
     root: &Path,
     con: &mut Console,
 ) -> Result<Submission, Failure> {
-    let binary = match sl.binary {
-        Some(b) => b,
-        None => std::env::current_exe()
-            .and_then(|p| p.canonicalize())
-            .map_err(|e| Failure::failed(format!("cannot tell where this binary is ({e})")))?,
-    };
+    // The tasks run this very binary (it must be on the shared filesystem).
+    let binary = std::env::current_exe()
+        .and_then(|p| p.canonicalize())
+        .map_err(|e| Failure::failed(format!("cannot tell where this binary is ({e})")))?;
     // The scripts name the sweep folder by its absolute path.
     let root = std::fs::create_dir_all(root)
         .and_then(|_| root.canonicalize())

@@ -12,42 +12,24 @@ use crate::scenario::Params;
 use crate::store::schema::{self, Meta, Metric, Observable, SweepRecord};
 use crate::store::{GitState, Status, read_parquet};
 
-/// Observables drawn on log axes: aggregated also as geometric mean and
-/// geometric std (the statistics of ln x), which stay positive.
-pub const LOG_OBSERVABLES: [&str; 2] = {
-    let mut out = [""; 2];
-    let (mut i, mut k) = (0, 0);
-    while i < Observable::ALL.len() {
-        if Observable::ALL[i].log_axis() {
-            out[k] = Observable::ALL[i].name();
-            k += 1;
-        }
-        i += 1;
-    }
-    out
-};
+/// Observables drawn on log axes, by name: aggregated also as geometric
+/// mean and geometric std (the statistics of ln x), which stay positive.
+fn log_observables() -> impl Iterator<Item = &'static str> {
+    Observable::ALL
+        .into_iter()
+        .filter(|o| o.log_axis())
+        .map(Observable::name)
+}
 
-/// Observables aggregated per point and time: the schema's list, by name.
-pub const OBSERVABLES: [&str; 9] = {
-    let mut out = [""; 9];
-    let mut i = 0;
-    while i < out.len() {
-        out[i] = Observable::ALL[i].name();
-        i += 1;
-    }
-    out
-};
+/// Observables aggregated per point and time, by name: the schema's list.
+fn observables() -> impl Iterator<Item = &'static str> {
+    Observable::ALL.into_iter().map(Observable::name)
+}
 
-/// Per-run metrics summarised per point: the schema's list, by name.
-pub const METRICS: [&str; 10] = {
-    let mut out = [""; 10];
-    let mut i = 0;
-    while i < out.len() {
-        out[i] = Metric::ALL[i].name();
-        i += 1;
-    }
-    out
-};
+/// Per-run metrics summarised per point, by name: the schema's list.
+fn metrics() -> impl Iterator<Item = &'static str> {
+    Metric::ALL.into_iter().map(Metric::name)
+}
 
 /// The bed counts as settled once the total kinetic energy stays below this
 /// fraction of its peak in the shot (`bed_settle_time`).
@@ -303,9 +285,8 @@ pub fn load_run_series(path: &Path, sample_every: f64) -> Result<RunSeries, Repo
         .map_err(ReportError::polars(path))?;
     let t = f64_col(&df, "t")
         .ok_or_else(|| ReportError::Other(format!("{}: no column t", path.display())))?;
-    let all: BTreeMap<&'static str, Vec<Option<f64>>> = OBSERVABLES
-        .iter()
-        .filter_map(|&n| f64_col(&df, n).map(|v| (n, v)))
+    let all: BTreeMap<&'static str, Vec<Option<f64>>> = observables()
+        .filter_map(|n| f64_col(&df, n).map(|v| (n, v)))
         .collect();
     let max_overlap_all = all
         .get(Observable::MaxOverlapRatio.name())
@@ -314,7 +295,7 @@ pub fn load_run_series(path: &Path, sample_every: f64) -> Result<RunSeries, Repo
         max_overlap_all,
         ..Default::default()
     };
-    for &n in OBSERVABLES.iter() {
+    for n in observables() {
         rs.cols.insert(n, Vec::new());
     }
     for i in 0..phase.len() {
@@ -326,7 +307,7 @@ pub fn load_run_series(path: &Path, sample_every: f64) -> Result<RunSeries, Repo
         rs.idx.push(k);
         rs.t_bin.push(k as f64 * sample_every);
         rs.t.push(ti);
-        for &n in OBSERVABLES.iter() {
+        for n in observables() {
             let v = all.get(n).and_then(|c| c[i]).filter(|x| x.is_finite());
             rs.cols.get_mut(n).unwrap().push(v);
         }
@@ -510,7 +491,7 @@ pub fn aggregate(d: &SweepData) -> Result<Aggregates, ReportError> {
     let mut t = Vec::new();
     let mut t_bin = Vec::new();
     let mut obs: BTreeMap<&'static str, Vec<Option<f64>>> =
-        OBSERVABLES.iter().map(|&n| (n, Vec::new())).collect();
+        observables().map(|n| (n, Vec::new())).collect();
     let mut axis_cols: Vec<Vec<String>> = vec![Vec::new(); d.axis_columns.len()];
     let mut t_max: f64 = 0.0;
     for (&ri, s) in &d.series {
@@ -549,7 +530,7 @@ pub fn aggregate(d: &SweepData) -> Result<Aggregates, ReportError> {
     // ln of the log-axis observables (null where not positive), for the
     // geometric statistics (plain Rust: Polars' log needs another feature).
     let mut ln_cols = Vec::new();
-    for &k in LOG_OBSERVABLES.iter() {
+    for k in log_observables() {
         let ln: Vec<Option<f64>> = obs[k]
             .iter()
             .map(|v| v.filter(|&x| x > 0.0).map(f64::ln))
@@ -560,7 +541,7 @@ pub fn aggregate(d: &SweepData) -> Result<Aggregates, ReportError> {
 
     // Per point and time.
     let mut aggs = vec![col("t_bin").first().alias("t")];
-    for &k in OBSERVABLES.iter() {
+    for k in observables() {
         aggs.push(col(k).mean().alias(format!("{k}_mean")));
         aggs.push(col(k).std(1).alias(format!("{k}_std")));
         aggs.push(
@@ -570,7 +551,7 @@ pub fn aggregate(d: &SweepData) -> Result<Aggregates, ReportError> {
                 .alias(format!("{k}_count")),
         );
     }
-    for &k in LOG_OBSERVABLES.iter() {
+    for k in log_observables() {
         let ln = format!("ln_{k}");
         aggs.push(col(ln.as_str()).mean().alias(format!("{ln}_mean")));
         aggs.push(col(ln.as_str()).std(1).alias(format!("{ln}_std")));
@@ -589,7 +570,7 @@ pub fn aggregate(d: &SweepData) -> Result<Aggregates, ReportError> {
         .collect()
         .map_err(pe)?;
     // Geometric mean and std from the statistics of ln x.
-    for &k in LOG_OBSERVABLES.iter() {
+    for k in log_observables() {
         let m = f64_col(&series, &format!("ln_{k}_mean")).unwrap_or_default();
         let sd = f64_col(&series, &format!("ln_{k}_std")).unwrap_or_default();
         let c = u32_vals(&series, &format!("ln_{k}_count"));
@@ -615,7 +596,7 @@ pub fn aggregate(d: &SweepData) -> Result<Aggregates, ReportError> {
     if series.height() > 0 {
         let pts = u32_vals(&series, "point");
         let ts = f64_col(&series, "t").unwrap_or_default();
-        for &k in OBSERVABLES.iter() {
+        for k in observables() {
             let m = f64_col(&series, &format!("{k}_mean")).unwrap_or_default();
             let s = f64_col(&series, &format!("{k}_std")).unwrap_or_default();
             let c = u32_vals(&series, &format!("{k}_count"));
@@ -646,7 +627,7 @@ pub fn aggregate(d: &SweepData) -> Result<Aggregates, ReportError> {
     let mut m_reason = Vec::new();
     let mut m_axis: Vec<Vec<String>> = vec![Vec::new(); d.axis_columns.len()];
     let mut mv: BTreeMap<&'static str, Vec<Option<f64>>> =
-        METRICS.iter().map(|&n| (n, Vec::new())).collect();
+        metrics().map(|n| (n, Vec::new())).collect();
     for (ri, r) in d.runs.iter().enumerate() {
         m_run.push(r.run_id.clone());
         m_point.push(r.point as u32);
@@ -738,7 +719,7 @@ pub fn aggregate(d: &SweepData) -> Result<Aggregates, ReportError> {
         .iter()
         .map(|k| col(k.as_str()).first())
         .collect();
-    for &k in METRICS.iter() {
+    for k in metrics() {
         aggs.push(col(k).mean().alias(format!("{k}_mean")));
         aggs.push(col(k).std(1).alias(format!("{k}_std")));
         aggs.push(
@@ -758,7 +739,7 @@ pub fn aggregate(d: &SweepData) -> Result<Aggregates, ReportError> {
         .map_err(pe)?;
     let mut point_metrics = BTreeMap::new();
     let pts = u32_vals(&summary, "point");
-    for &k in METRICS.iter() {
+    for k in metrics() {
         let m = f64_col(&summary, &format!("{k}_mean")).unwrap_or_default();
         let s = f64_col(&summary, &format!("{k}_std")).unwrap_or_default();
         let c = u32_vals(&summary, &format!("{k}_count"));
