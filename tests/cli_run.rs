@@ -1,12 +1,12 @@
 //! `cannonball run` end to end: files, formats, errors.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 mod common;
 use common::cb;
 
-fn tmp(name: &str) -> PathBuf {
+fn tmp(name: &str) -> common::Scratch {
     common::tmp_dir("run", name)
 }
 
@@ -231,7 +231,7 @@ fn set_and_env_errors_name_their_layer_and_suggest() {
 }
 
 // ---------------------------------------------------------------------------
-// Issue 9: what `cannonball run` stores, checked from the files.
+// What `cannonball run` stores, checked from the files.
 // ---------------------------------------------------------------------------
 
 fn meta_of(run: &Path) -> serde_json::Value {
@@ -283,7 +283,7 @@ fn an_unstable_run_is_flagged_and_stores_no_blow_up() {
     // The overlap guard is checked every step here (window_steps = 1) and
     // the series sampled every step, so the stored series can be held to
     // "ends where the guard fired": with the default window of 100 steps
-    // the guard fires only at the window's end (see the report of issue 9).
+    // the guard fires only at the window's end (docs/numerics.md, "The energy balance").
     // The preflight refuses such a scene, so it runs with --allow-unstable
     // (tests/numerics.rs holds the energy guards, which are off by default).
     std::fs::write(

@@ -10,7 +10,7 @@ use common::{bin, file_url, require_chromium, screenshot, table_row};
 use cannonball::report::compare::{self, KE_AT};
 use cannonball::store::read_parquet;
 
-fn tmp(tag: &str) -> PathBuf {
+fn tmp(tag: &str) -> common::Scratch {
     common::tmp_dir("compare", tag)
 }
 

@@ -1,6 +1,6 @@
 #![allow(clippy::field_reassign_with_default)]
 //! Beeman and velocity Verlet stay bit-identical to the engine before the
-//! integrators became sub-model slots (issue 8): SHA-256 digests of whole runs
+//! integrators became sub-model slots: SHA-256 digests of whole runs
 //! (every sample's observables and the final state, as bit patterns), pinned
 //! from the engine at commit ef8563e (the elastic energy of Coulomb runs is
 //! left out: it now includes the tangential springs).

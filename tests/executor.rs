@@ -1,7 +1,7 @@
 //! The executor's seam: prepare (the job and its configs on disk), the
 //! local executor, summarise, and the store's partial folders.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use cannonball::exec::{self, Executor, Job, PrepareOpts, SweepOpts};
 use cannonball::plan::expand;
@@ -11,7 +11,7 @@ use cannonball::store;
 mod common;
 use common::bin;
 
-fn tmp(tag: &str) -> PathBuf {
+fn tmp(tag: &str) -> common::Scratch {
     common::tmp_dir("exec", tag)
 }
 

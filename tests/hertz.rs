@@ -1,5 +1,5 @@
 #![allow(clippy::field_reassign_with_default)]
-//! The Hertz normal law with the Tsuji dashpot (issue 19), against closed
+//! The Hertz normal law with the Tsuji dashpot, against closed
 //! forms computed here from E, ν, R and m (not from the engine's own): the
 //! undamped collision's contact time and largest overlap for every scheme,
 //! the restitution that the materials ask for over two decades of impact

@@ -1,17 +1,15 @@
-//! Impact laws (issue 12): a tiny version of `scenarios/uehara.toml` end
+//! Impact laws: a tiny version of `scenarios/uehara.toml` end
 //! to end — settle, shots, the drag fit stored per run, the report's drag
 //! table and Uehara's exponent table, the page in headless Chromium. The
 //! fits themselves are tested against synthetic data with known answers in
 //! the unit tests of `src/analysis/` (drag law within 2%, exponents inside
 //! their intervals).
 
-use std::path::PathBuf;
-
 mod common;
 use cannonball::store::schema::read_config;
 use common::{cb, file_url, screenshot, table_row};
 
-fn tmp(tag: &str) -> PathBuf {
+fn tmp(tag: &str) -> common::Scratch {
     common::tmp_dir("impact", tag)
 }
 

@@ -1,12 +1,12 @@
 #![allow(clippy::field_reassign_with_default)]
-//! Numerics (issue 8): each scheme's order on the binary collision, the
+//! Numerics: each scheme's order on the binary collision, the
 //! preflight's stability limit against a column of beads that really goes
 //! unstable, extreme cases that end as run, refused or flagged, and the
 //! energy residual against conservation and dissipation.
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 use cannonball::engine::preflight;
@@ -16,7 +16,7 @@ use cannonball::scenario::Params;
 use cannonball::scenario::params::{Limit, Scheme, Tangential};
 use common::*;
 
-fn tmp(tag: &str) -> PathBuf {
+fn tmp(tag: &str) -> common::Scratch {
     common::tmp_dir("numerics", tag)
 }
 
@@ -49,7 +49,7 @@ fn slope(pts: &[(f64, f64)]) -> f64 {
     sxy / sxx
 }
 
-/// The orders the README documents for the binary collision of the paper's
+/// The orders docs/numerics.md documents for the binary collision of the paper's
 /// contact law (γ = 100 kg/s): (restitution, contact time, largest overlap).
 /// Contacts that switch on within a step make most errors first order.
 fn documented(s: Scheme) -> (f64, f64, f64) {
@@ -376,7 +376,7 @@ fn a_stable_column_at_half_its_limit_settles_without_making_energy() {
 
 /// The measured limit of the column, as a fraction of the predicted one
 /// (bisection on 1e5-step runs). `cargo test --release --test numerics
-/// measured_column_limits -- --ignored --nocapture` prints the README's
+/// measured_column_limits -- --ignored --nocapture` prints docs/numerics.md's
 /// figures.
 #[test]
 #[ignore]

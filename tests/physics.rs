@@ -420,7 +420,7 @@ fn regression_head_on_paper_friction_ignores_round_off_sliding() {
 }
 
 // ---------------------------------------------------------------------------
-// Every wall, every material pair (issue 9): each pair's own k_n, γ and μ.
+// Every wall, every material pair: each pair's own k_n, γ and μ.
 // ---------------------------------------------------------------------------
 
 /// The five planes of the box of side `w`: (name, axis, position, inward unit

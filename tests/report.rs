@@ -14,32 +14,38 @@ use cannonball::store::schema::{PlanRow, PlanTable, SweepAxis, SweepRecord};
 use cannonball::store::{GitState, Meta, Status, write_parquet, xyz::to_xyz};
 use polars::prelude::*;
 
-fn tmp_dir(tag: &str) -> PathBuf {
+fn tmp_dir(tag: &str) -> common::Scratch {
     common::tmp_dir("report", tag)
+}
+
+/// A sweep folder made inside a test's scratch folder, which goes with it.
+struct Sweep {
+    path: PathBuf,
+    _scratch: common::Scratch,
+}
+
+impl std::ops::Deref for Sweep {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl AsRef<Path> for Sweep {
+    fn as_ref(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl AsRef<std::ffi::OsStr> for Sweep {
+    fn as_ref(&self) -> &std::ffi::OsStr {
+        self.path.as_os_str()
+    }
 }
 
 const SIDE: f64 = 0.2;
 /// Shot duration of the full-length repetitions [s].
 const T_END: f64 = 0.1;
-
-/// Remove a test's temporary folder (the parent of the sweep folder `dir`)
-/// once it passed; a failing test leaves it for a look.
-/// Remove a test's folder: the `tmp_dir` that holds `dir`. Only a folder
-/// `tmp_dir` made (named `cannonball-…`) is removed, so a test that passes
-/// the `tmp_dir` itself cannot remove the system's temp dir.
-fn cleanup(dir: &Path) {
-    let mine = |p: &Path| {
-        p.file_name()
-            .and_then(|n| n.to_str())
-            .is_some_and(|n| n.starts_with("cannonball-report-"))
-    };
-    if let Some(root) = [dir, dir.parent().unwrap_or(dir)]
-        .into_iter()
-        .rfind(|p| mine(p))
-    {
-        let _ = std::fs::remove_dir_all(root);
-    }
-}
 
 fn gamma(point: usize) -> f64 {
     100.0 + 25.0 * point as f64
@@ -270,7 +276,7 @@ fn base_params() -> Params {
 /// A sweep folder over bead.gamma with `points × reps` runs, `n` shot samples
 /// each; `failed`: one more run that failed (meta.json, no series) and one
 /// listed in the plan without a folder. Every file through the store's schema.
-fn make_sweep(tag: &str, points: usize, reps: usize, n: usize, failed: bool) -> PathBuf {
+fn make_sweep(tag: &str, points: usize, reps: usize, n: usize, failed: bool) -> Sweep {
     make_sweep_with(tag, points, reps, n, failed, &Layout::default())
 }
 
@@ -281,8 +287,9 @@ fn make_sweep_with(
     n: usize,
     failed: bool,
     lay: &Layout,
-) -> PathBuf {
-    let dir = tmp_dir(tag).join("gamma");
+) -> Sweep {
+    let scratch = tmp_dir(tag);
+    let dir = scratch.join("gamma");
     std::fs::create_dir_all(dir.join("runs")).unwrap();
     let mut plan = PlanTable {
         axes: vec!["bead.gamma".into()],
@@ -360,7 +367,10 @@ fn make_sweep_with(
         wall_time_s: Some(12.5),
     };
     std::fs::write(dir.join("sweep.json"), sweep.to_json()).unwrap();
-    dir
+    Sweep {
+        path: dir,
+        _scratch: scratch,
+    }
 }
 
 fn sample_std(x: &[f64]) -> f64 {
@@ -587,7 +597,8 @@ fn report_with_failed_run_still_writes_page_and_lists_failure_first() {
 #[test]
 fn missing_data_figures_say_so() {
     // All runs failed: the page is written and its figures say data is missing.
-    let dir = tmp_dir("empty").join("s");
+    let scratch = tmp_dir("empty");
+    let dir = scratch.join("s");
     std::fs::create_dir_all(dir.join("runs/a")).unwrap();
     std::fs::write(
         dir.join("plan.csv"),
@@ -666,7 +677,6 @@ fn page_renders_in_headless_chromium() {
         moved,
         "the animation shows the same frame 2, 2.65 and 3.7 s later"
     );
-    cleanup(&dir);
 }
 
 /// A report of a whole sweep builds every figure, animations included. Its
@@ -692,7 +702,6 @@ fn report_of_45_runs_builds_every_figure_and_prints_its_time() {
             "animation {p} not on the page"
         );
     }
-    cleanup(&dir);
 }
 
 // ---------------------------------------------------------------------------
@@ -1050,7 +1059,6 @@ fn the_impact_is_animated_from_the_trajectory() {
     for w in order.windows(2) {
         assert!(at(w[0]) < at(w[1]), "{} before {}", w[0], w[1]);
     }
-    cleanup(&dir);
 }
 
 #[test]
@@ -1118,7 +1126,8 @@ fn a_sweep_records_frames_only_when_asked_and_the_report_animates_them() {
 /// significant digits, not the 16 they are stored with.
 #[test]
 fn a_scene_without_a_ball_gets_no_ball_figures_and_generated_values_print_short() {
-    let dir = tmp_dir("noball").join("s");
+    let scratch = tmp_dir("noball");
+    let dir = scratch.join("s");
     let text = r#"
 name = "noball"
 repetitions = 1
@@ -1175,5 +1184,4 @@ sample_every = 5e-4
         let svg = std::fs::read_to_string(sweep.join("fig").join(f)).unwrap();
         assert!(!svg.contains(&mid.to_string()), "{f} prints {mid}");
     }
-    cleanup(&dir);
 }

@@ -355,7 +355,7 @@ fn avx2_and_baseline_builds_give_identical_states() {
 }
 
 // ---------------------------------------------------------------------------
-// Stop rules against the closed-form energy of a throw (issue 9).
+// Stop rules against the closed-form energy of a throw.
 // ---------------------------------------------------------------------------
 
 /// A bead of 0.1 kg thrown straight up at 1 m/s, gravity only (no walls, so

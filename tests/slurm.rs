@@ -20,7 +20,7 @@ use cannonball::store;
 mod common;
 use common::bin;
 
-fn tmp(tag: &str) -> PathBuf {
+fn tmp(tag: &str) -> common::Scratch {
     common::tmp_dir("slurm", tag)
 }
 

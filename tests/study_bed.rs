@@ -1,5 +1,5 @@
 #![allow(clippy::field_reassign_with_default)]
-//! The study's bed generator (`bed.generator = "study"`, issue 18): its
+//! The study's bed generator (`bed.generator = "study"`): its
 //! rule attempt by attempt, the beds it makes, how scenarios and profiles
 //! choose it, and the bed keys it gives.
 

@@ -1,5 +1,5 @@
 #![allow(clippy::field_reassign_with_default)]
-//! The `study-code` profile pinned defect by defect (issue 10 §1, SPEC §7),
+//! The `study-code` profile pinned defect by defect (SPEC §7),
 //! each against its closed form where there is one, and beside the default
 //! model, which must not show it.
 
@@ -80,7 +80,7 @@ fn study_walls_give_restitution_above_one_at_the_floor() {
         "dt = 1e-8: e = {e}, closed form {closed}"
     );
     // As the study ran it (dt = 5e-5, its integrator), over impacts that
-    // start at 20 phases of a step: e ≈ 2.4 on average (issue 10), each
+    // start at 20 phases of a step: e ≈ 2.4 on average, each
     // between 2.2 and 2.6 (the contact lasts 13 steps, so where in a step
     // it starts matters).
     let study = floor_only(Profile::StudyCode);

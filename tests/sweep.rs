@@ -11,7 +11,7 @@ use cannonball::store;
 mod common;
 use common::bin;
 
-fn tmp(tag: &str) -> PathBuf {
+fn tmp(tag: &str) -> common::Scratch {
     common::tmp_dir("sweep", tag)
 }
 
@@ -214,7 +214,7 @@ fn layering_defaults_file_set_env() {
 
 #[test]
 fn every_shipped_scenario_loads_expands_and_passes_check() {
-    // The files the README tells users to run: each loads, expands into
+    // The files the README and docs/ tell users to run: each loads, expands into
     // its plan, and `cannonball check` passes it (exit 0), except the
     // stiff suite, which holds steps beyond the limit on purpose (exit 2).
     let files = shipped();
@@ -259,7 +259,7 @@ fn every_shipped_scenario_passes_the_default_energy_guards() {
     // fire. The stiff suite's points
     // past their predicted limit are left out (they are meant to fail);
     // its 0.9 points are the closest a stable run comes to its limit.
-    // (The whole sweeps, at full size, are the README's measurement.)
+    // (The whole sweeps, at full size, are docs/' measurements.)
     // Points whose beds have one key share one settle, as a sweep's runs
     // do (the settle was most of this test's time: 5 of the study scenes'
     // 9 points settle one 2000-bead bed).

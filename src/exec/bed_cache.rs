@@ -245,15 +245,12 @@ mod tests {
     use crate::engine::{BodyInit, Obs, Sample, V3};
     use crate::scenario::params::Material;
 
-    fn tmp(tag: &str) -> PathBuf {
-        let d = std::env::temp_dir().join(format!(
-            "cannonball-bedcache-{tag}-{}-{}",
-            std::process::id(),
-            store::now_unix()
-        ));
-        let _ = std::fs::remove_dir_all(&d);
-        std::fs::create_dir_all(&d).unwrap();
-        d
+    /// A scratch folder, removed when the test ends.
+    fn tmp(tag: &str) -> tempfile::TempDir {
+        tempfile::Builder::new()
+            .prefix(&format!("cannonball-bedcache-{tag}-"))
+            .tempdir()
+            .unwrap()
     }
 
     /// A bed with awkward floats (subnormal, −0, many digits) and a ball.
@@ -327,20 +324,22 @@ mod tests {
 
     #[test]
     fn entries_round_trip_bit_for_bit() {
-        let d = tmp("roundtrip");
+        let t = tmp("roundtrip");
+        let d = t.path();
         let b = bed();
-        let dir = write_bed(&d, "k", &Params::default(), &b).unwrap();
+        let dir = write_bed(d, "k", &Params::default(), &b).unwrap();
         assert_eq!(dir, d.join("k"));
-        let (got, passed) = read_bed(&d, "k");
+        let (got, passed) = read_bed(d, "k");
         assert!(passed.is_empty(), "{passed:?}");
         same(&got.unwrap().0, &b);
-        let (none, _) = read_bed(&d, "other");
+        let (none, _) = read_bed(d, "other");
         assert!(none.is_none());
     }
 
     #[test]
     fn old_and_damaged_entries_are_misses_and_kept() {
-        let d = tmp("old");
+        let t = tmp("old");
+        let d = t.path();
         // The text-codec layout of earlier versions: no `format`.
         let old = d.join("k");
         std::fs::create_dir_all(&old).unwrap();
@@ -358,39 +357,39 @@ mod tests {
         for (f, t) in files {
             std::fs::write(old.join(f), t).unwrap();
         }
-        let (got, passed) = read_bed(&d, "k");
+        let (got, passed) = read_bed(d, "k");
         assert!(got.is_none());
         assert_eq!(passed.len(), 1, "{passed:?}");
         // A miss writes next to the old entry, never over it.
         let b = bed();
         assert_eq!(
-            write_bed(&d, "k", &Params::default(), &b).unwrap(),
+            write_bed(d, "k", &Params::default(), &b).unwrap(),
             d.join("k.2")
         );
         for (f, t) in files {
             assert_eq!(std::fs::read_to_string(old.join(f)).unwrap(), t);
         }
-        same(&read_bed(&d, "k").0.unwrap().0, &b);
+        same(&read_bed(d, "k").0.unwrap().0, &b);
         // An entry whose series lacks one of today's columns (an observable
         // added since it was written) is passed over, and kept.
         let lacking = d.join("k.2");
         let mut df = store::read_parquet(&lacking.join("settle.parquet")).unwrap();
         let _ = df.drop_in_place("elastic_energy").unwrap();
         store::write_parquet(&lacking.join("settle.parquet"), &mut df).unwrap();
-        let (got, passed) = read_bed(&d, "k");
+        let (got, passed) = read_bed(d, "k");
         assert!(got.is_none());
         assert!(passed[1].contains("elastic_energy"), "{passed:?}");
         assert_eq!(
-            write_bed(&d, "k", &Params::default(), &b).unwrap(),
+            write_bed(d, "k", &Params::default(), &b).unwrap(),
             d.join("k.3")
         );
-        let (got, _) = read_bed(&d, "k");
+        let (got, _) = read_bed(d, "k");
         assert_eq!(got.unwrap().1, d.join("k.3"));
         // So is an extra column the writer does not know.
         let mut df = store::read_parquet(&d.join("k.3/settle.parquet")).unwrap();
         df.with_column(polars::prelude::Column::new("new_obs".into(), vec![1.0; 2]))
             .unwrap();
         store::write_parquet(&d.join("k.3/settle.parquet"), &mut df).unwrap();
-        assert!(read_bed(&d, "k").0.is_none());
+        assert!(read_bed(d, "k").0.is_none());
     }
 }

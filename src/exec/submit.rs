@@ -484,10 +484,15 @@ max_time = 0.04
         crate::plan::expand(&load_str(text, Path::new("s.toml"), &[]).unwrap()).unwrap()
     }
 
-    fn root(tag: &str) -> PathBuf {
-        let d = std::env::temp_dir().join(format!("cb-submit-{tag}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&d);
-        d
+    /// A sweep root not yet made, in a scratch folder removed when the test
+    /// ends.
+    fn root(tag: &str) -> (tempfile::TempDir, PathBuf) {
+        let t = tempfile::Builder::new()
+            .prefix(&format!("cannonball-submit-{tag}-"))
+            .tempdir()
+            .unwrap();
+        let d = t.path().join("root");
+        (t, d)
     }
 
     fn submit_to(req: SweepRequest) -> (Result<Submission, Failure>, String, String) {
@@ -561,7 +566,7 @@ max_time = 0.04
 
     #[test]
     fn a_refused_sweep_names_every_refused_run_and_writes_nothing() {
-        let root = root("deny");
+        let (_scratch, root) = root("deny");
         let p = plan();
         let stiff: Vec<&str> = p
             .runs

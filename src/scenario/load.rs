@@ -99,22 +99,9 @@ fn syntax(path: &str, text: &str, span: Option<Range<usize>>, msg: &str) -> Scen
     }
 }
 
-/// Levenshtein distance, for "did you mean".
+/// Edit distance between a key written and a valid one, for "did you mean".
 pub fn distance(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut row: Vec<usize> = (0..=b.len()).collect();
-    for (i, ca) in a.chars().enumerate() {
-        let mut prev = row[0];
-        row[0] = i + 1;
-        for j in 0..b.len() {
-            let cur = row[j + 1];
-            row[j + 1] = (prev + (ca != b[j]) as usize)
-                .min(row[j] + 1)
-                .min(row[j + 1] + 1);
-            prev = cur;
-        }
-    }
-    row[b.len()]
+    strsim::levenshtein(a, b)
 }
 
 /// Turn serde's "unknown field `x`, expected one of `a`, `b`" into a message

@@ -40,32 +40,13 @@ pub(crate) fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> StoreError +
     }
 }
 
-/// Canonical JSON text: object keys sorted, floats in shortest round-trip form.
+/// Canonical JSON text: object keys sorted, floats in shortest round-trip
+/// form, no spaces. serde_json's own compact text is that: its `Value` keeps
+/// objects in a `BTreeMap` (sorted by key bytes) unless its `preserve_order`
+/// feature is on, which nothing here enables (a unit test pins it, since a
+/// dependency turning it on would change every run id).
 pub fn canonical_json(v: &serde_json::Value) -> String {
-    match v {
-        serde_json::Value::Object(m) => {
-            let mut keys: Vec<&String> = m.keys().collect();
-            keys.sort();
-            let inner: Vec<String> = keys
-                .iter()
-                .map(|k| {
-                    format!(
-                        "{}:{}",
-                        serde_json::Value::String((*k).clone()),
-                        canonical_json(&m[*k])
-                    )
-                })
-                .collect();
-            format!("{{{}}}", inner.join(","))
-        }
-        serde_json::Value::Array(a) => {
-            format!(
-                "[{}]",
-                a.iter().map(canonical_json).collect::<Vec<_>>().join(",")
-            )
-        }
-        other => other.to_string(),
-    }
+    serde_json::to_string(v).expect("a JSON value serializes")
 }
 
 /// The physics part of a run's parameters: everything but output settings,
@@ -449,4 +430,22 @@ pub fn now_unix() -> u64 {
 /// Human name of the phase of a sample.
 pub fn phase_name(p: Phase) -> &'static str {
     p.name()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn canonical_json_sorts_keys_at_every_depth_and_writes_floats_short() {
+        // Keys given out of order, nested; floats that print in both forms.
+        let v: serde_json::Value = serde_json::from_str(
+            r#"{"z": 0.1, "b": true, "a": [1, 2.5e-5, {"y": "q", "x": null}], "m": {"k": 1e300, "c": -0.0}}"#,
+        )
+        .unwrap();
+        assert_eq!(
+            canonical_json(&v),
+            r#"{"a":[1,0.000025,{"x":null,"y":"q"}],"b":true,"m":{"c":-0.0,"k":1e+300},"z":0.1}"#
+        );
+    }
 }

@@ -150,20 +150,55 @@ pub fn file_url(p: &std::path::Path) -> String {
 }
 
 /// A fresh, empty folder in the system's temp dir for one test,
-/// `cannonball-<suite>-<tag>-<pid>-<ns>`: the process id and the clock keep
-/// runs of the suite (and two calls with one tag) apart.
-pub fn tmp_dir(suite: &str, tag: &str) -> std::path::PathBuf {
-    let ns = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .unwrap()
-        .as_nanos();
-    let d = std::env::temp_dir().join(format!(
-        "cannonball-{suite}-{tag}-{}-{ns}",
-        std::process::id()
-    ));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+/// `cannonball-<suite>-<tag>-<random>`, removed when the test ends, passed
+/// or failed (a `tempfile::TempDir`; with `CANNONBALL_KEEP_TMP=1` a failed
+/// test's folder is kept, and its path printed, to look into).
+pub fn tmp_dir(suite: &str, tag: &str) -> Scratch {
+    let dir = tempfile::Builder::new()
+        .prefix(&format!("cannonball-{suite}-{tag}-"))
+        .tempdir()
+        .expect("makes a scratch folder in the temp dir");
+    Scratch(Some(dir))
+}
+
+/// A test's scratch folder: a path (it derefs to one) that removes itself.
+pub struct Scratch(Option<tempfile::TempDir>);
+
+impl std::ops::Deref for Scratch {
+    type Target = std::path::Path;
+    fn deref(&self) -> &std::path::Path {
+        self.0.as_ref().expect("present until dropped").path()
+    }
+}
+
+impl AsRef<std::path::Path> for Scratch {
+    fn as_ref(&self) -> &std::path::Path {
+        self
+    }
+}
+
+impl AsRef<std::ffi::OsStr> for Scratch {
+    fn as_ref(&self) -> &std::ffi::OsStr {
+        self.as_os_str()
+    }
+}
+
+impl Scratch {
+    /// The folder, no longer removed when this goes: for a test that
+    /// cleans up after itself (and leaves the folder when it fails).
+    pub fn keep(mut self) -> std::path::PathBuf {
+        self.0.take().expect("present until dropped").keep()
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let keep =
+            std::thread::panicking() && std::env::var("CANNONBALL_KEEP_TMP").as_deref() == Ok("1");
+        if let (true, Some(d)) = (keep, self.0.take()) {
+            eprintln!("kept the failed test's folder {}", d.keep().display());
+        }
+    }
 }
 
 /// The `cannonball` binary of this build.
