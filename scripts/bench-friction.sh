@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Side-by-side speed on the dense frictional bed (the README's "dense
+# Side-by-side speed on the dense frictional bed (docs/speed.md, "dense
 # frictional bed" table): LAMMPS gran/hooke/history and cannonball binaries,
 # alternated, one thread each, on the beds of shared/bench/lammps-friction.
 #

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The Slurm executor's overhead, measured on a running Slurm (the README's
+# The Slurm executor's overhead, measured on a running Slurm (docs/sweeps.md's
 # numbers): scenarios/quick.toml with 3 repetitions x 2 ball angles (3 beds,
 # 6 runs), run locally (-j 2) and through Slurm (--max-parallel 2, one CPU
 # per task), REPS times each, in a fresh temporary folder.

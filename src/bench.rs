@@ -315,7 +315,7 @@ pub fn remember(r: &BenchResult) {
 }
 
 /// This machine's throughput for run-time estimates: the last `bench`
-/// figure when there is one, else the README's (2026-12, 2-core EPYC).
+/// figure when there is one, else docs/speed.md's (2026-12, 2-core EPYC).
 pub fn machine_throughput() -> (f64, String) {
     let stored = cache_file()
         .and_then(|f| std::fs::read_to_string(f).ok())

@@ -1,5 +1,5 @@
 //! Analyses of stored runs against published laws of impact into granular
-//! beds (issue 12). Pure functions of samples and parameters: nothing here
+//! beds. Pure functions of samples and parameters: nothing here
 //! knows files or Polars. `drag` fits one run's penetration (Katsuragi &
 //! Durian 2007) and is stored in its `meta.json`; `scaling` fits the final
 //! depths of a sweep against the scaling law of Uehara et al. (2003);

@@ -595,7 +595,7 @@ mod limits_table {
     use super::*;
 
     /// `cargo test --release --lib limits_table -- --nocapture` prints the
-    /// table the README quotes; the assertions check its anchors: undamped
+    /// table docs/numerics.md quotes; the assertions check its anchors: undamped
     /// second-order schemes at ω·dt = 2, Beeman ≈ 0.55 at ζ = 0.5 (SPEC §6),
     /// symplectic Euler on velocity Verlet's limit (it is the same leapfrog
     /// map in staggered variables), Gear far below both once damped.

@@ -1,4 +1,4 @@
-//! Observables (SPEC §5, issue 2 item 6): one sample per `output.sample_every`.
+//! Observables (SPEC §5): one sample per `output.sample_every`.
 
 /// Simulation phase.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]

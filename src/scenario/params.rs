@@ -814,7 +814,7 @@ pub struct Stop {
     /// its bodies can reach, the work of driven boundaries) is stopped as
     /// unstable: dissipation only lowers it, so the rise is energy the
     /// integration made. > 0 (`inf` turns it off); checked in both phases.
-    /// Default 0.05 (see the README's margins).
+    /// Default 0.05 (see docs/numerics.md, the energy balance's margins).
     pub max_energy_gain: Limit,
     /// Runtime guard: a run that has dissipated more than this multiple of
     /// the energy available to the phase is stopped as unstable: it made
@@ -943,7 +943,7 @@ pub struct Output {
     /// Write a checkpoint (the full state to continue from) into the run's
     /// partial folder every this many wall-clock seconds [s], > 0; unset =
     /// none. A run that finds a checkpoint of its own id continues from it,
-    /// bit-identically (see README, "Checkpoints").
+    /// bit-identically (see docs/sweeps.md, "Checkpoints").
     #[serde(skip_serializing_if = "Option::is_none")]
     pub checkpoint_every: Option<f64>,
 }
@@ -960,7 +960,7 @@ impl Default for Output {
     }
 }
 
-/// Numerical probes (issue 8): scenes made to measure the integration.
+/// Numerical probes: scenes made to measure the integration.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Probe {
