@@ -522,9 +522,13 @@ fn run_phase(
     loop {
         w.step();
         let s = w.counters.steps;
+        // This step's observation, when it was sampled: the window's check
+        // below reads the same state (a pass over every pair and body).
+        let mut sampled = None;
         if s.is_multiple_of(sample_every) {
             // Runtime guards: a blowing-up state is flagged, never stored.
             let (mut o, raw) = w.observe_energy(surface);
+            sampled = Some((o, raw));
             if !o.kinetic_energy.is_finite() {
                 return unstable(
                     w,
@@ -583,7 +587,7 @@ fn run_phase(
         let at_end = s >= max_steps;
         if s.is_multiple_of(rules.window) || at_end {
             sink.progress(phase, w.time);
-            let (mut o, raw) = w.observe_energy(surface);
+            let (mut o, raw) = sampled.unwrap_or_else(|| w.observe_energy(surface));
             let ke = o.kinetic_energy;
             if let Some(g) = guards(&mut book, &mut o, &raw) {
                 return unstable(w, &book, g);
