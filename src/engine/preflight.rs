@@ -590,8 +590,15 @@ fn contacts(p: &Params, bodies: Option<&[BodyInit]>) -> Vec<Contact> {
         out.push(contact)
     };
     let bb = (p.bead.kn, p.bead.gamma);
-    // The study's walls: the dashpot's sign flipped.
-    let wall_sign = if study { -1.0 } else { 1.0 };
+    // The study's walls: SPEC §2's law with the dashpot's sign flipped.
+    let wall_sign = if study {
+        super::study::laws::StudyWall::DAMPING_SIGN
+    } else {
+        1.0
+    };
+    // The study's ball–bead contact: each body its own law (the ball's
+    // as the study's code resolves it, k_n and k_t swapped).
+    let (_, ball_own) = super::study::ball_bead_sides(p);
     let bw = (p.wall.kn, wall_sign * p.wall.gamma);
     let lb = (p.ball.kn, p.ball.gamma);
     let lw = (p.ball.wall_kn, wall_sign * p.ball.wall_gamma);
@@ -630,10 +637,10 @@ fn contacts(p: &Params, bodies: Option<&[BodyInit]>) -> Vec<Contact> {
             if let Some((mb, rb, vb)) = ball {
                 if study {
                     // Each body its own law: ω0² = k_bead/m + k_ball/M and
-                    // 2β = γ_bead/m + γ_ball/M (the ball's k_n is its k_t),
-                    // shown as the bead's k_n with the mass that gives ω0.
-                    let w2 = p.bead.kn / m + p.ball.kt / mb;
-                    let beta2 = p.bead.gamma / m + p.ball.gamma / mb;
+                    // 2β = γ_bead/m + γ_ball/M, shown as the bead's k_n
+                    // with the mass that gives ω0.
+                    let w2 = p.bead.kn / m + ball_own.kn / mb;
+                    let beta2 = p.bead.gamma / m + ball_own.gamma / mb;
                     let m_row = p.bead.kn / w2;
                     push(
                         format!("ball-bead ({tag}; each its own k_n, γ)"),

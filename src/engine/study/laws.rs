@@ -13,6 +13,13 @@ use crate::engine::contact::{Normal, PairCoef};
 /// is −γ v_n²: energy fed in.
 pub struct StudyWall;
 
+impl StudyWall {
+    /// The sign the study's wall law puts on a pair's γ, as SPEC §2's law
+    /// would see it: the study's walls are SPEC §2's with γ → −γ (what the
+    /// preflight checks them as).
+    pub const DAMPING_SIGN: f64 = -1.0;
+}
+
 impl Normal for StudyWall {
     #[inline(always)]
     fn elastic(c: &PairCoef, xi: f64) -> f64 {
@@ -60,6 +67,30 @@ mod tests {
         );
         assert_eq!(g.z, c.kn * xi - c.gamma * vn);
         assert!(q > 0.0);
+    }
+
+    /// The study's wall law is SPEC §2's with γ times `DAMPING_SIGN`.
+    #[test]
+    fn the_wall_law_is_the_spec_law_with_the_damping_sign() {
+        use crate::engine::contact::Hooke;
+        let c = PairCoef {
+            kn: 2e6,
+            kt: 4e6,
+            gamma: 200.0,
+            mu: 0.5,
+            mu_r: 0.0,
+        };
+        let signed = PairCoef {
+            gamma: StudyWall::DAMPING_SIGN * c.gamma,
+            ..c
+        };
+        for vn in [-1.3, 0.0, 0.7] {
+            assert_eq!(
+                StudyWall::damping(&c, 1e-4, vn),
+                Hooke::damping(&signed, 1e-4, vn)
+            );
+            assert_eq!(StudyWall::elastic(&c, 1e-4), Hooke::elastic(&signed, 1e-4));
+        }
     }
 
     /// The flipped oscillator's restitution is the inverse of the damped
