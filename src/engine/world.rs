@@ -54,16 +54,22 @@ pub struct Model {
     pub simd: bool,
     pub bead_bead: PairCoef,
     pub bead_wall: PairCoef,
-    /// Ball–bead coefficients: those of the force on the bead (the pair's,
-    /// or under `study-code` the bead's own), and of the force on the ball
-    /// (`bead_ball`: the pair's too, so the default kernels never read it;
-    /// under `study-code` the ball's own, k_n and k_t swapped).
+    /// Ball–bead coefficients: those of the pair (under `study-code`, of
+    /// the force on the bead: the bead's own; the ball's side is in `study`).
     pub ball_bead: PairCoef,
-    pub bead_ball: PairCoef,
     pub ball_wall: PairCoef,
+    /// The study's own coefficients (`study-code` only).
+    pub study: Option<super::study::StudyCoef>,
 }
 
 impl Model {
+    /// The study's own coefficients; only the study's kernels ask, and they
+    /// run only under `study-code`.
+    pub fn study_coef(&self) -> super::study::StudyCoef {
+        self.study
+            .expect("the study's kernels run on a study-code model")
+    }
+
     pub fn from_params(p: &Params) -> Self {
         let g = V3::from(p.gravity.vector);
         let pairs = [
@@ -108,9 +114,12 @@ impl Model {
                 hertz_pair(&lb, &wall, clamp),
             ];
         }
-        let (ball_bead, bead_ball) = match p.profile {
-            Profile::Default => (coef[2], coef[2]),
-            Profile::StudyCode => super::study::ball_bead_sides(p),
+        let (ball_bead, study) = match p.profile {
+            Profile::Default => (coef[2], None),
+            Profile::StudyCode => {
+                let (bead, ball) = super::study::ball_bead_sides(p);
+                (bead, Some(super::study::StudyCoef { ball_own: ball }))
+            }
         };
         Model {
             profile: p.profile,
@@ -135,7 +144,7 @@ impl Model {
             bead_bead: coef[0],
             bead_wall: coef[1],
             ball_bead,
-            bead_ball,
+            study,
             ball_wall: coef[3],
         }
     }

@@ -110,7 +110,7 @@ impl World {
         let walls = self.model.walls;
         let (c, cw) = (self.model.bead_bead, self.model.bead_wall);
         // Ball–bead: the bead's side and the ball's side.
-        let (cb, cl) = (self.model.ball_bead, self.model.bead_ball);
+        let (cb, cl) = (self.model.ball_bead, self.model.study_coef().ball_own);
         let threads = self.threads();
         let nl = &self.nl;
         let x_ref = &nl.x_ref;
@@ -320,7 +320,7 @@ impl World {
     fn study_large(&mut self, predicted: bool, init: bool) {
         let dt = self.model.dt;
         let g = self.model.gravity.unwrap_or_else(V3::zeros);
-        let cl = self.model.bead_ball;
+        let cl = self.model.study_coef().ball_own;
         let nl = self.large.len();
         for l in 0..nl {
             let lg = &self.large;

@@ -65,6 +65,16 @@ pub const NEEDS: Needs = Needs {
 /// Escape beyond this many box sides in x or y (the study's bounds check).
 pub const ESCAPE_SIDES: f64 = 3.0;
 
+/// What the study's code needs of the model beyond the shared one,
+/// resolved once when the model is made (`Model::study`, `Some` under
+/// `study-code` only).
+#[derive(Debug, Clone, Copy)]
+pub struct StudyCoef {
+    /// The force on the ball of a ball–bead contact: the ball's own law
+    /// (see [`ball_bead_sides`]).
+    pub ball_own: PairCoef,
+}
+
 /// The coefficients of the two sides of a ball–bead contact under the
 /// study's code: the force on the bead from the bead's own k_n, k_t, γ
 /// (`bead.*`), the force on the ball from the ball's, with its k_n and k_t
