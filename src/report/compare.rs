@@ -11,13 +11,14 @@ use std::path::{Path, PathBuf};
 use plotters::prelude::*;
 use serde_json::Value;
 
-use super::data::{self, Aggregates, Band, Point, SETTLE_FRACTION, SweepData, value_text};
-use super::figures::{
-    Area, ChartOpts, DE, ErrorSeries, FONT, Figure, FigureSink, GEO, GEO_BAND, H, Stat, band_at,
-    color, errorbar_chart, lin_log_chart, lin_log_panels, log_decades, time_chart, x_desc, x_group,
-    x_positions,
+use super::chart::{
+    Area, ChartOpts, DE, ErrorSeries, FONT, Figure, FigureSink, GEO, GEO_BAND, H, Placement, Stat,
+    band_at, color, errorbar_chart, lin_log_chart, lin_log_panels, log_decades, time_chart, x_desc,
+    x_group, x_positions,
 };
+use super::data::{self, Aggregates, Band, Point, SETTLE_FRACTION, SweepData, value_text};
 use super::page::flatten;
+use super::stats::mean_sd;
 use super::{ReportError, esc};
 use crate::store::write_atomic;
 use crate::store::{Metric, Observable};
@@ -123,18 +124,9 @@ pub fn later_hump(t: &[f64], ke: &[f64]) -> Option<(f64, f64)> {
     best.map(|(i, _)| (t[i], ke[i]))
 }
 
+/// Mean, sample std (0 for one value) and count.
 fn mean_std(x: &[f64]) -> Option<(f64, f64, usize)> {
-    if x.is_empty() {
-        return None;
-    }
-    let n = x.len() as f64;
-    let m = x.iter().sum::<f64>() / n;
-    let s = if x.len() > 1 {
-        (x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
-    } else {
-        0.0
-    };
-    Some((m, s, x.len()))
+    mean_sd(x).map(|(m, s)| (m, s, x.len()))
 }
 
 /// A point's values as a key that does not care how a number was written
@@ -375,6 +367,7 @@ pub fn build_compare(a: &Path, b: &Path, out: &Path) -> Result<PathBuf, ReportEr
         sink.emit(
             &format!("{short}_overlay"),
             "Both sweeps on shared axes",
+            Placement::Gallery,
             format!(
                 "{what} vs time during the shot, one colour per value of {x_key}: solid {la}, dashed {lb}. Left linear, arithmetic mean over each point's done repetitions (the study's view); right log y, {GEO}. The study's {mirror}."
             ),
@@ -416,6 +409,7 @@ pub fn build_compare(a: &Path, b: &Path, out: &Path) -> Result<PathBuf, ReportEr
             sink.emit(
                 &format!("{short}_p{i}"),
                 "Per swept value",
+                Placement::Gallery,
                 format!(
                     "{what} vs time for {x_key} = {v}, {la} (blue) and {lb} (red). Left linear: mean ± 1 sample std (ddof = 1) over the done repetitions; right log y: {GEO}, band = {GEO_BAND}."
                 ),
@@ -493,6 +487,7 @@ pub fn build_compare(a: &Path, b: &Path, out: &Path) -> Result<PathBuf, ReportEr
         sink.emit(
             &format!("sum_{short}"),
             "Summaries against the swept value",
+            Placement::Gallery,
             format!(
                 "{what} against {x_key}, {la} (blue) and {lb} (red): per run, then mean ± 1 sample std (ddof = 1) over the done repetitions of each point (error bars; runs without the value are left out)."
             ),

@@ -1,14 +1,17 @@
 //! Reports: the paper's figures from a sweep folder, as an HTML page of SVG
 //! plots. [`build_report`] reads only what is stored; it simulates nothing.
+//!
+//! `data` loads a sweep folder, `chart` is the chart toolkit (and
+//! `animate` the animation), `sections` the page's sections, one file
+//! each, and `page` lays them out; `compare` sets two sweeps side by side.
 
 pub mod animate;
+pub mod chart;
 pub mod compare;
 pub mod data;
-pub mod figures;
-pub mod impact;
-pub mod numerics;
 pub mod page;
-pub mod repose;
+pub mod sections;
+pub mod stats;
 
 use std::path::{Path, PathBuf};
 
@@ -58,19 +61,8 @@ pub fn build_report(dir: &Path) -> Result<PathBuf, ReportError> {
     write_parquet(&dir.join("summary.parquet"), &mut agg.summary)?;
     write_csv(&dir.join("summary.csv"), &mut agg.summary)?;
     write_csv(&dir.join("runs.csv"), &mut agg.runs)?;
-    let mut figs = figures::render_animations(&d)?;
-    figs.extend(figures::render_all(&d, &agg)?);
-    let (num_figs, num_html) = numerics::render(&d)?;
-    figs.extend(
-        num_figs
-            .into_iter()
-            .filter(|f| f.section != "Work and precision"),
-    );
-    // The impact-law sections embed their own figures (like the
-    // work–precision section).
-    let (_, impact_html) = impact::render(&d)?;
-    let (_, repose_html) = repose::render(&d)?;
-    let html = page::render(&d, &agg, &figs, &(num_html + &impact_html + &repose_html));
+    let sections = sections::render(&d, &agg)?;
+    let html = page::render(&d, &agg, &sections);
     let out = dir.join("index.html");
     write_atomic(&out, html.as_bytes())?;
     Ok(out)

@@ -7,9 +7,10 @@ use std::fmt::Write as _;
 
 use serde_json::Value;
 
+use super::chart::{Figure, Placement};
 use super::data::{Aggregates, SETTLE_FRACTION, SweepData, value_text};
 use super::esc;
-use super::figures::Figure;
+use super::sections::Rendered;
 use crate::scenario::Params;
 use crate::store::Metric;
 
@@ -89,23 +90,10 @@ fn figure_html(h: &mut String, f: &Figure) {
     );
 }
 
-/// The figures the page opens with, in this order: the overlays of kinetic
-/// energy and ball speed, the stabilisation summary, and the first
-/// animation. `None`: not a key figure.
-fn key_rank(f: &Figure, first_anim: Option<&str>) -> Option<usize> {
-    let name = f.file.trim_start_matches("fig/");
-    ["ke_overlay_", "speed_overlay_", "sum_tstab_"]
-        .iter()
-        .position(|k| name.starts_with(k))
-        .or_else(|| (Some(f.file.as_str()) == first_anim).then_some(3))
-}
-
-fn is_key(f: &Figure, first_anim: Option<&str>) -> bool {
-    key_rank(f, first_anim).is_some()
-}
-
-/// Render the page.
-pub fn render(d: &SweepData, a: &Aggregates, figs: &[Figure], numerics: &str) -> String {
+/// Render the page: the sweep's results, then each section's key figures,
+/// its HTML and its gallery, then the parameters, provenance and runs.
+pub fn render(d: &SweepData, a: &Aggregates, sections: &[Rendered]) -> String {
+    let figs = || sections.iter().flat_map(|s| &s.figures);
     let mut h = String::new();
     let i = &d.info;
     let _ = write!(
@@ -227,35 +215,33 @@ pub fn render(d: &SweepData, a: &Aggregates, figs: &[Figure], numerics: &str) ->
         );
     }
     let _ = writeln!(h, "</table>");
-    let first_anim = figs
-        .iter()
-        .find(|f| f.file.contains("/anim_"))
-        .map(|f| f.file.clone());
-    let mut key: Vec<&Figure> = figs
-        .iter()
-        .filter(|f| is_key(f, first_anim.as_deref()))
+    // The key figures, by rank.
+    let mut key: Vec<(u8, &Figure)> = figs()
+        .filter_map(|f| match f.placement {
+            Placement::Key(rank) => Some((rank, f)),
+            _ => None,
+        })
         .collect();
-    key.sort_by_key(|f| key_rank(f, first_anim.as_deref()));
-    for f in key {
+    key.sort_by_key(|(rank, _)| *rank);
+    for (_, f) in key {
         figure_html(&mut h, f);
     }
-    // The work–precision study, when the sweep is one (report::numerics).
-    h.push_str(numerics);
+    // The sections' own HTML (the work–precision study, the impact laws …).
+    for s in sections {
+        h.push_str(&s.html);
+    }
 
-    // The other figures, by section.
+    // The gallery: the other figures, by section.
     let mut section = "";
-    for f in figs.iter().filter(|f| !is_key(f, first_anim.as_deref())) {
+    for f in figs().filter(|f| f.placement == Placement::Gallery) {
         if f.section != section {
             section = &f.section;
             let _ = writeln!(h, "<h2>{}</h2>", esc(section));
         }
         figure_html(&mut h, f);
     }
-    if first_anim.is_none() {
-        let _ = writeln!(
-            h,
-            "<h2>The impact, animated</h2>\n<p>No run of this sweep recorded a trajectory. Set <code>output.trajectory_every</code> (e.g. <code>--set output.trajectory_every=0.002</code>) and the report animates, per point, the first done repetition that has <code>trajectory.xyz</code>.</p>"
-        );
+    for s in sections {
+        h.push_str(&s.after_gallery);
     }
 
     // Parameters, folded.

@@ -8,11 +8,12 @@ use std::fmt::Write as _;
 
 use plotters::prelude::*;
 
-use super::data::{RunInfo, SweepData};
-use super::figures::{DE, FONT, Figure, FigureSink, H, W};
-use super::impact::mean_sd;
-use super::{ReportError, esc};
+use super::Rendered;
 use crate::analysis::heap::HeapMetrics;
+use crate::report::chart::{DE, FONT, FigureSink, H, Placement, W};
+use crate::report::data::{RunInfo, SweepData};
+use crate::report::stats::mean_sd;
+use crate::report::{ReportError, esc};
 
 fn heap_of(r: &RunInfo) -> Option<&HeapMetrics> {
     r.meta.as_ref()?.heap.as_ref()
@@ -49,10 +50,11 @@ pub fn point_angles(d: &SweepData) -> Vec<PointAngle> {
         .collect()
 }
 
-pub fn render(d: &SweepData) -> Result<(Vec<Figure>, String), ReportError> {
+/// The section's table and map (in its HTML); empty when no run has a heap.
+pub fn render(d: &SweepData) -> Result<Rendered, ReportError> {
     let mut html = String::new();
     if !d.runs.iter().any(|r| heap_of(r).is_some()) {
-        return Ok((Vec::new(), html));
+        return Ok(Rendered::default());
     }
     let mut sink = FigureSink::new(&d.dir, "no stored run has a heap")?;
     let pts = point_angles(d);
@@ -85,6 +87,7 @@ pub fn render(d: &SweepData) -> Result<(Vec<Figure>, String), ReportError> {
         let f = sink.emit(
             "repose_map",
             "Angle of repose",
+            Placement::Embedded,
             format!("The angle of repose over {ax} and {ay}: each cell's mean over its repetitions. Extension."),
             map_svg(&pts, &ax, &ay),
             "Angle of repose",
@@ -96,7 +99,7 @@ pub fn render(d: &SweepData) -> Result<(Vec<Figure>, String), ReportError> {
             esc(&ay)
         );
     }
-    Ok((sink.figs, html))
+    Ok(Rendered::new(sink.figs, html))
 }
 
 /// The first two swept axes, when every point has a number on both.

@@ -1,4 +1,4 @@
-//! The impact-law sections of a report (issue 12). For every sweep whose
+//! The impact-law sections of a report. For every sweep whose
 //! runs have a ball: the drag law of Katsuragi & Durian (2007) fitted to each
 //! run's penetration (`meta.json` `drag`, fitted when the run was stored):
 //! k and d₁ per point and against the swept parameter, and the law's curve
@@ -11,11 +11,13 @@ use std::fmt::Write as _;
 
 use plotters::prelude::*;
 
-use super::data::{RunInfo, SweepData};
-use super::figures::{DE, FONT, Figure, FigureSink, H, W};
-use super::{ReportError, esc};
+use super::Rendered;
 use crate::analysis::drag::{self, DragMetrics, DragStatus};
 use crate::analysis::scaling::{self, Estimate, UEHARA};
+use crate::report::chart::{DE, FONT, FigureSink, H, Placement, W};
+use crate::report::data::{RunInfo, SweepData};
+use crate::report::stats::mean_sd;
+use crate::report::{ReportError, esc};
 use crate::scenario::params::{MassRule, Params};
 use crate::store::Observable;
 
@@ -60,21 +62,6 @@ pub fn uehara_point(r: &RunInfo) -> Option<scaling::Point> {
     })
 }
 
-/// Mean and sample standard deviation (0 for one value).
-pub(super) fn mean_sd(x: &[f64]) -> Option<(f64, f64)> {
-    if x.is_empty() {
-        return None;
-    }
-    let n = x.len() as f64;
-    let m = x.iter().sum::<f64>() / n;
-    let sd = if x.len() > 1 {
-        (x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
-    } else {
-        0.0
-    };
-    Some((m, sd))
-}
-
 /// Per point: the fitted runs' k, d₁, R², impact speed and final depth.
 struct PointFit {
     label: String,
@@ -112,7 +99,7 @@ fn fmt_ms(v: Option<(f64, f64)>, prec: usize) -> String {
     v.map_or("—".into(), |(m, s)| format!("{m:.prec$e} ± {s:.1e}"))
 }
 
-/// The per-point depth figure (report::figures, "Per swept value"): each
+/// The per-point depth figure of the study's section ("Per swept value"): each
 /// repetition's ball depth below the highest bead's top against shot time
 /// (grey) and, for every fitted repetition, the drag law integrated from
 /// its own k/m, d₁ and surface speed, started at its first contact and its
@@ -314,12 +301,12 @@ fn est(e: &Option<Estimate>) -> String {
     })
 }
 
-/// The figures and the HTML of the impact-law sections; empty when no
-/// run has a drag fit.
-pub fn render(d: &SweepData) -> Result<(Vec<Figure>, String), ReportError> {
+/// The figures and the HTML of the impact-law sections, the figures in
+/// its HTML; empty when no run has a drag fit.
+pub fn render(d: &SweepData) -> Result<Rendered, ReportError> {
     let mut html = String::new();
     if !d.runs.iter().any(|r| drag_of(r).is_some()) {
-        return Ok((Vec::new(), html));
+        return Ok(Rendered::default());
     }
     let mut sink = FigureSink::new(&d.dir, "no stored run has a fit")?;
     let pf = point_fits(d);
@@ -365,10 +352,10 @@ pub fn render(d: &SweepData) -> Result<(Vec<Figure>, String), ReportError> {
     // Uehara's scaling, when the sweep varies the drop and the ball.
     let pts: Vec<scaling::Point> = d.runs.iter().filter_map(uehara_point).collect();
     let Some(fit) = scaling::fit(&pts) else {
-        return Ok((sink.figs, html));
+        return Ok(Rendered::new(sink.figs, html));
     };
     if fit.exponents[0].is_none() || fit.exponents[1..].iter().all(Option::is_none) {
-        return Ok((sink.figs, html));
+        return Ok(Rendered::new(sink.figs, html));
     }
     let pre = scaling::prefactor(&pts);
     let _ = writeln!(
@@ -396,6 +383,7 @@ pub fn render(d: &SweepData) -> Result<(Vec<Figure>, String), ReportError> {
     let f = sink.emit(
         "uehara",
         "Penetration depth scaling",
+        Placement::Embedded,
         "Final depth of every fitted run against Uehara's scaling variable, log–log, with d = (0.14/μ) X at the μ of the prefactor. Extension.".into(),
         uehara_svg(&pts, pre.as_ref()),
         "Penetration depth scaling",
@@ -404,5 +392,5 @@ pub fn render(d: &SweepData) -> Result<(Vec<Figure>, String), ReportError> {
         html,
         "<figure><img src=\"{f}\" alt=\"Uehara scaling\"><figcaption>Final depth against (ρ_b/ρ_g)^1/2 D_b^2/3 H^1/3, every fitted run; the line is Uehara's law at the fitted μ.</figcaption></figure>"
     );
-    Ok((sink.figs, html))
+    Ok(Rendered::new(sink.figs, html))
 }

@@ -1,4 +1,4 @@
-//! The numerics sections of a report (issue 8): error against run time for
+//! The numerics sections of a report: error against run time for
 //! every sweep (the energy residual of each run against its wall time), the
 //! work–precision study of a sweep over `integrator.scheme` × the time step
 //! (errors against wall time and against dt, fitted orders, the cheapest
@@ -17,29 +17,30 @@ use std::fmt::Write as _;
 use plotters::coord::combinators::IntoLogRange;
 use plotters::prelude::*;
 
-use super::data::{RunInfo, RunSeries, SweepData};
-use super::figures::{DE, Figure, FigureSink};
-use super::{ReportError, esc};
+use super::Rendered;
 use crate::engine::run::Instability;
+use crate::report::chart::{
+    Area, DE, FONT, FigureSink, H, LogLogSeries, Placement, W, color, loglog,
+};
+use crate::report::data::{RunInfo, RunSeries, SweepData};
+use crate::report::stats::mean_sd;
+use crate::report::{ReportError, esc};
 use crate::scenario::params::Scheme;
 use crate::store::Observable;
 use crate::store::Status;
-
-const W: u32 = 640;
-const H: u32 = 420;
-const FONT: &str = "sans-serif";
 
 /// The window after the first contact over which problem (b) compares the
 /// ball's trajectory [s].
 pub const IMPACT_WINDOW: f64 = 0.03;
 
-fn color(s: Scheme) -> RGBColor {
-    match s {
-        Scheme::Beeman => RGBColor(31, 119, 180),
-        Scheme::Verlet => RGBColor(255, 127, 14),
-        Scheme::Euler => RGBColor(44, 160, 44),
-        Scheme::Gear => RGBColor(214, 39, 40),
-    }
+/// A scheme's colour: the toolkit's first four, in the schemes' order.
+fn scheme_color(s: Scheme) -> RGBColor {
+    color(match s {
+        Scheme::Beeman => 0,
+        Scheme::Verlet => 1,
+        Scheme::Euler => 2,
+        Scheme::Gear => 3,
+    })
 }
 
 /// One point of a work–precision curve: a (scheme, dt) averaged over its
@@ -136,9 +137,9 @@ pub fn cheapest(m: &Metric) -> Vec<(f64, Scheme, WpPoint)> {
     out
 }
 
-/// Mean of the values that are present.
+/// The mean of `v`; None when empty.
 fn mean(v: &[f64]) -> Option<f64> {
-    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+    mean_sd(v).map(|(m, _)| m)
 }
 
 fn wall_of(r: &RunInfo) -> Option<f64> {
@@ -351,89 +352,6 @@ fn impact_metrics(d: &SweepData) -> Vec<Metric> {
         .collect()
 }
 
-/// Log–log chart of one curve per scheme (markers joined by lines), with an
-/// optional shaded floor.
-fn loglog(
-    area: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>,
-    title: &str,
-    x_desc: &str,
-    y_desc: &str,
-    series: &[(Scheme, Vec<(f64, f64)>)],
-    floor: Option<f64>,
-    legend: SeriesLabelPosition,
-) -> Result<(), DE> {
-    let pts: Vec<(f64, f64)> = series
-        .iter()
-        .flat_map(|s| s.1.iter().copied())
-        .filter(|(x, y)| *x > 0.0 && *y > 0.0 && x.is_finite() && y.is_finite())
-        .collect();
-    if pts.is_empty() {
-        return Ok(());
-    }
-    let span = |v: &mut dyn Iterator<Item = f64>| {
-        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for x in v {
-            lo = lo.min(x);
-            hi = hi.max(x);
-        }
-        (lo / 2.0, hi * 2.0)
-    };
-    let (x0, x1) = span(&mut pts.iter().map(|p| p.0));
-    let (mut y0, y1) = span(&mut pts.iter().map(|p| p.1));
-    if let Some(f) = floor {
-        y0 = y0.min(f / 2.0);
-    }
-    let mut chart = ChartBuilder::on(area)
-        .caption(title, (FONT, 15))
-        .margin(10)
-        .x_label_area_size(40)
-        .y_label_area_size(70)
-        .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())?;
-    chart
-        .configure_mesh()
-        .x_desc(x_desc)
-        .y_desc(y_desc)
-        .x_label_formatter(&|v| format!("{v:.0e}"))
-        .y_label_formatter(&|v| format!("{v:.0e}"))
-        .label_style((FONT, 12))
-        .draw()?;
-    if let Some(f) = floor {
-        chart
-            .draw_series(std::iter::once(Rectangle::new(
-                [(x0, y0), (x1, f)],
-                RGBColor(200, 200, 200).mix(0.5).filled(),
-            )))?
-            .label("seed-to-seed spread (below: no gain)")
-            .legend(|(x, y)| {
-                Rectangle::new(
-                    [(x, y - 5), (x + 15, y + 5)],
-                    RGBColor(200, 200, 200).filled(),
-                )
-            });
-    }
-    for (s, v) in series {
-        let c = color(*s);
-        let v: Vec<(f64, f64)> = v
-            .iter()
-            .copied()
-            .filter(|(x, y)| *x > 0.0 && *y > 0.0)
-            .collect();
-        chart
-            .draw_series(LineSeries::new(v.clone(), c.stroke_width(2)))?
-            .label(s.name())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], c.stroke_width(2)));
-        chart.draw_series(v.iter().map(|p| Circle::new(*p, 4, c.filled())))?;
-    }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font((FONT, 12))
-        .position(legend)
-        .draw()?;
-    Ok(())
-}
-
 fn wp_svg(m: &Metric) -> Result<String, DE> {
     let mut s = String::new();
     {
@@ -441,10 +359,13 @@ fn wp_svg(m: &Metric) -> Result<String, DE> {
         root.fill(&WHITE)?;
         let root = root.titled(&format!("Error of the {}", m.name), (FONT, 18))?;
         let halves = root.split_evenly((1, 2));
-        let by = |f: &dyn Fn(&WpPoint) -> f64| -> Vec<(Scheme, Vec<(f64, f64)>)> {
+        let by = |f: &dyn Fn(&WpPoint) -> f64| -> Vec<LogLogSeries> {
             m.curves
                 .iter()
-                .map(|(s, pts)| (*s, pts.iter().map(|p| (f(p), p.error)).collect()))
+                .map(|(s, pts)| {
+                    let xy = pts.iter().map(|p| (f(p), p.error)).collect();
+                    (s.name(), scheme_color(*s), xy)
+                })
                 .collect()
         };
         let y = format!("{} [{}]", m.name, m.unit);
@@ -513,7 +434,7 @@ fn residual_svg(d: &SweepData) -> Result<Option<String>, DE> {
             .label_style((FONT, 12))
             .draw()?;
         for (sch, v) in &by {
-            let c = color(*sch);
+            let c = scheme_color(*sch);
             chart
                 .draw_series(v.iter().map(|p| Circle::new(*p, 4, c.filled())))?
                 .label(sch.name())
@@ -674,7 +595,7 @@ fn stability_svg(d: &SweepData) -> Result<Option<String>, DE> {
             .border_style(BLACK)
             .label_font((FONT, 12))
             .draw()?;
-        let panel = |area: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>,
+        let panel = |area: &Area<'_>,
                      title: &str,
                      y_desc: &str,
                      get: &dyn Fn(&MapPoint) -> Option<f64>|
@@ -685,11 +606,11 @@ fn stability_svg(d: &SweepData) -> Result<Option<String>, DE> {
                     by.entry(p.scheme).or_default().push((p.x, y));
                 }
             }
-            let series: Vec<(Scheme, Vec<(f64, f64)>)> = by
+            let series: Vec<LogLogSeries> = by
                 .into_iter()
                 .map(|(s, mut v)| {
                     v.sort_by(|a, b| a.0.total_cmp(&b.0));
-                    (s, v)
+                    (s.name(), scheme_color(s), v)
                 })
                 .collect();
             loglog(
@@ -720,13 +641,15 @@ fn stability_svg(d: &SweepData) -> Result<Option<String>, DE> {
 }
 
 /// The figures and the HTML of the numerics sections, written into the
-/// sweep folder's `fig/`.
-pub fn render(d: &SweepData) -> Result<(Vec<Figure>, String), ReportError> {
+/// sweep folder's `fig/`: the work–precision figures are in its HTML, the
+/// others in the gallery.
+pub fn render(d: &SweepData) -> Result<Rendered, ReportError> {
     let mut sink = FigureSink::new(&d.dir, "no stored run has this data")?;
     let mut html = String::new();
     sink.emit(
         "residual_wall",
         "Error against run time",
+        Placement::Gallery,
         "Every run's largest energy residual (kinetic + potential + elastic + dissipated − start, over the energy available to the phase: its kinetic and elastic energy at the start and the largest potential drop its bodies can reach) against its engine wall time (shortest of output.timing_repeats). The dissipation is counted from the contacts' work on the stepped trajectory, so the residual is the integrator's error alone, the paper's sign friction included. Extension.".into(),
         residual_svg(d),
         "Error against run time",
@@ -736,6 +659,7 @@ pub fn render(d: &SweepData) -> Result<(Vec<Figure>, String), ReportError> {
         sink.emit(
             "stability_map",
             "Stability",
+            Placement::Gallery,
             "Each run at its dt over the limit `cannonball check` predicted for its scene (the smallest over its contacts, dense-packing factor √2): what happened to it (stopped because it made energy, stopped because its state blew up, ran, escaped …), its largest overlap, and the largest energy it made (the rise of its mechanical energy above the start, over the available energy). A correct prediction puts every stopped run right of 1 and every run that ran left of it. Extension.".into(),
             stability,
             "Stability",
@@ -749,7 +673,7 @@ pub fn render(d: &SweepData) -> Result<(Vec<Figure>, String), ReportError> {
         .iter()
         .any(|c| c == "integrator.scheme" || c.starts_with("integrator.dt"));
     if metrics.is_empty() || !schemes_axis {
-        return Ok((sink.figs, html));
+        return Ok(Rendered::new(sink.figs, html));
     }
     let _ = writeln!(
         html,
@@ -787,6 +711,7 @@ pub fn render(d: &SweepData) -> Result<(Vec<Figure>, String), ReportError> {
         sink.emit(
             &name,
             "Work and precision",
+            Placement::Embedded,
             format!(
                 "Error of the {} against wall time and against dt, one line per scheme (mean over repetitions; wall time = the engine's, shortest of output.timing_repeats; symplectic Euler is velocity Verlet's leapfrog map in staggered variables, so its line can hide Verlet's). Extension.",
                 m.name
@@ -833,7 +758,7 @@ pub fn render(d: &SweepData) -> Result<(Vec<Figure>, String), ReportError> {
         }
         let _ = writeln!(html, "</table></details>");
     }
-    Ok((sink.figs, html))
+    Ok(Rendered::new(sink.figs, html))
 }
 
 fn has_fraction_axis(d: &SweepData) -> bool {

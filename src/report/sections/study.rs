@@ -1,0 +1,622 @@
+//! The study's section of the page: per swept value the kinetic energy,
+//! the ball's speed and depth against time; the overlays of every value;
+//! the summaries against the swept parameter (the study's Figs 4–20), the
+//! overlaps per run and the side views of the bed.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+
+use super::{Rendered, impact, mirrors};
+use crate::report::ReportError;
+use crate::report::animate::SLICE_HALF;
+use crate::report::chart::{
+    ChartOpts, DE, ErrorSeries, FONT, FigureSink, GEO, GEO_BAND, Placement, Stat, band_chart,
+    color, errorbar_chart, lin_log_chart, per_run_chart, x_desc, x_group, x_positions,
+};
+use crate::report::data::{Aggregates, Band, Point, SETTLE_FRACTION, SweepData, legend_value};
+use crate::scenario::params::Material;
+use crate::store::{Metric, Observable};
+
+/// Bed slice through the ball's path (|x − W/2| < half_width) in the y–z
+/// plane, before (left) and after (right) the shot, coloured by displacement.
+fn side_view(title: &str, bed: &Path, fin: &Path, side: f64) -> Result<Option<String>, DE> {
+    let (Ok(before), Ok(after)) = (
+        crate::store::xyz::read_xyz(bed, |_| 1.0),
+        crate::store::xyz::read_xyz(fin, |_| 1.0),
+    ) else {
+        return Ok(None);
+    };
+    if before.is_empty() || after.is_empty() {
+        return Ok(None);
+    }
+    let xc = side / 2.0;
+    let half = SLICE_HALF;
+    let init: BTreeMap<usize, (f64, f64, f64)> = before
+        .iter()
+        .map(|b| (b.id as usize, (b.pos.x, b.pos.y, b.pos.z)))
+        .collect();
+    let disp = |b: &crate::engine::BodyInit| -> f64 {
+        init.get(&(b.id as usize))
+            .map(|p| {
+                ((b.pos.x - p.0).powi(2) + (b.pos.y - p.1).powi(2) + (b.pos.z - p.2).powi(2)).sqrt()
+            })
+            .unwrap_or(0.0)
+    };
+    let dmax = after
+        .iter()
+        .filter(|b| b.material == Material::Bead)
+        .map(disp)
+        .fold(0.0, f64::max)
+        .max(1e-12);
+    let ztop = before
+        .iter()
+        .chain(after.iter())
+        .filter(|b| b.pos.x.is_finite() && b.pos.z.is_finite())
+        .map(|b| b.pos.z + b.radius)
+        .fold(0.0, f64::max)
+        .min(side * 3.0)
+        .max(side * 0.3);
+    let cmap = |f: f64| -> RGBColor {
+        // blue (0) → yellow → red (1)
+        let f = f.clamp(0.0, 1.0);
+        let (r, g, b) = if f < 0.5 {
+            let u = f * 2.0;
+            (40.0 + 215.0 * u, 90.0 + 150.0 * u, 200.0 - 160.0 * u)
+        } else {
+            let u = (f - 0.5) * 2.0;
+            (255.0, 240.0 - 200.0 * u, 40.0)
+        };
+        RGBColor(r as u8, g as u8, b as u8)
+    };
+    let pw = 1100u32;
+    let ph = 560u32;
+    let mut s = String::new();
+    {
+        let root = SVGBackend::with_string(&mut s, (pw, ph)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let root = root.titled(title, (FONT, 18))?;
+        let (main, bar) = root.split_horizontally(pw - 90);
+        let panels = main.split_evenly((1, 2));
+        for (k, area) in panels.iter().enumerate() {
+            let bodies = if k == 0 { &before } else { &after };
+            let mut ch = ChartBuilder::on(area)
+                .caption(
+                    if k == 0 {
+                        "before impact (bed.xyz)"
+                    } else {
+                        "after impact (final.xyz)"
+                    },
+                    (FONT, 15),
+                )
+                .margin(8)
+                .x_label_area_size(40)
+                .y_label_area_size(56)
+                .build_cartesian_2d(0.0..side, 0.0..ztop)?;
+            ch.configure_mesh()
+                .x_desc("y [m]")
+                .y_desc("z [m]")
+                .light_line_style(WHITE.mix(0.0))
+                .draw()?;
+            let (px, _) = ch.plotting_area().dim_in_pixel();
+            let scale = px as f64 / side;
+            ch.draw_series(
+                bodies
+                    .iter()
+                    .filter(|b| b.material == Material::Bead && (b.pos.x - xc).abs() < half)
+                    .map(|b| {
+                        let c = if k == 0 {
+                            cmap(0.0)
+                        } else {
+                            cmap(disp(b) / dmax)
+                        };
+                        Circle::new(
+                            (b.pos.y, b.pos.z),
+                            ((b.radius * scale).round() as i32).max(1),
+                            c.mix(0.85).filled(),
+                        )
+                    }),
+            )?;
+            ch.draw_series(
+                bodies
+                    .iter()
+                    .filter(|b| b.material == Material::Ball && b.pos.z < ztop)
+                    .map(|b| {
+                        Circle::new(
+                            (b.pos.y, b.pos.z),
+                            ((b.radius * scale).round() as i32).max(2),
+                            BLACK.mix(0.7).filled(),
+                        )
+                    }),
+            )?;
+        }
+        // Colour bar: the unit above it, the two end values right of it
+        // (plotters clamps text into its area, so all of it sits inside).
+        let bar = bar.margin(46, 60, 6, 0);
+        let (_, bh) = bar.dim_in_pixel();
+        let off = 24i32;
+        let len = bh as i32 - off;
+        for i in 0..len {
+            let f = 1.0 - i as f64 / len as f64;
+            bar.draw(&Rectangle::new(
+                [(0, off + i), (16, off + i + 1)],
+                cmap(f).filled(),
+            ))?;
+        }
+        let left = |v: VPos| TextStyle::from((FONT, 11).into_font()).pos(Pos::new(HPos::Left, v));
+        bar.draw(&Text::new("|Δr| [m]", (0, 0), left(VPos::Top)))?;
+        bar.draw(&Text::new(
+            format!("{dmax:.1e}"),
+            (20, off),
+            left(VPos::Top),
+        ))?;
+        bar.draw(&Text::new("0", (20, off + len), left(VPos::Bottom)))?;
+        root.present()?;
+    }
+    Ok(Some(s))
+}
+
+/// Panels: the points grouped by the values of the axes after the first.
+fn panels(d: &SweepData) -> Vec<(String, Vec<&Point>)> {
+    let x = x_group(d);
+    let keys: Vec<&str> = d.info.axes.iter().skip(1).map(|a| a.key.as_str()).collect();
+    let cols: Vec<usize> = d
+        .axis_columns
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| keys.contains(&c.as_str()) && !x.contains(c))
+        .map(|(i, _)| i)
+        .filter(|&i| i > 0)
+        .collect();
+    let mut groups: Vec<(String, Vec<&Point>)> = Vec::new();
+    for p in &d.points {
+        let label = cols
+            .iter()
+            .filter_map(|&i| p.axis_values.get(i))
+            .map(|(k, v)| format!("{k} = {}", legend_value(v)))
+            .collect::<Vec<_>>()
+            .join(", ");
+        match groups.iter_mut().find(|g| g.0 == label) {
+            Some(g) => g.1.push(p),
+            None => groups.push((label, vec![p])),
+        }
+    }
+    groups
+}
+
+fn legend_of(p: &Point, panel: &str) -> String {
+    let l: Vec<String> = p
+        .axis_values
+        .iter()
+        .map(|(k, v)| format!("{k} = {}", legend_value(v)))
+        .filter(|kv| !panel.contains(kv.as_str()))
+        .collect();
+    if l.is_empty() {
+        p.label()
+    } else {
+        l.join(", ")
+    }
+}
+
+/// The study's figures, written into `<dir>/fig/`, in page order: the
+/// overlays of kinetic energy and ball speed and the stabilisation summary
+/// among the key figures, the others in the gallery.
+pub fn render(d: &SweepData, a: &Aggregates) -> Result<Rendered, ReportError> {
+    let mut sink = FigureSink::new(&d.dir, "no stored run has this data")?;
+    let t_max = a.t_max.max(1e-9);
+    // The ball's figures only for a sweep whose scene has a ball (a
+    // collision probe or a heap has none): a run with a ball that stored no
+    // data still gets its "no data" panel.
+    let ball = d
+        .runs
+        .iter()
+        .any(|r| r.params.ball.enabled && !r.params.probe.collision);
+    let reps = |p: usize| -> usize {
+        a.bands
+            .get(&(p, Observable::KineticEnergy.name().to_string()))
+            .and_then(|b| b.count.iter().max().copied())
+            .unwrap_or(0) as usize
+    };
+    let few = |n: usize| {
+        if n < 2 {
+            " (no band: fewer than 2 repetitions)"
+        } else {
+            ""
+        }
+    };
+    let x_keys = x_group(d);
+    let x_key = if x_keys.is_empty() {
+        "point".to_string()
+    } else {
+        x_keys.join(" / ")
+    };
+
+    // Per point: kinetic energy (log y, geometric) and ball speed (linear
+    // and log y side by side).
+    for p in &d.points {
+        let label = p.label();
+        let n = reps(p.point);
+        let band = |obs: Observable| {
+            a.bands
+                .get(&(p.point, obs.name().to_string()))
+                .filter(|b| !b.t.is_empty())
+        };
+        let title = format!("Kinetic energy vs time — {label}");
+        let svg = band(Observable::KineticEnergy)
+            .map(|b| {
+                band_chart(
+                    &[(label.clone(), color(0), b)],
+                    ChartOpts {
+                        title: &title,
+                        y_desc: "kinetic energy [J]",
+                        bands: true,
+                        log_y: true,
+                        stat: Stat::Geometric,
+                        t_max,
+                        title_size: 18,
+                    },
+                )
+                .map(Some)
+            })
+            .unwrap_or(Ok(None));
+        sink.emit(
+            &format!("ke_p{}", p.point),
+            "Per swept value",
+            Placement::Gallery,
+            format!(
+                "Total kinetic energy vs time during the shot for {label} (log y): curve = {GEO} over N = {n} repetitions; band = {GEO_BAND}{}. {}",
+                few(n),
+                mirrors(Some("Figs 4–6, 10, 13"))
+            ),
+            svg,
+            &title,
+        )?;
+        if !ball {
+            continue;
+        }
+        let title = format!("Ball speed vs time — {label}");
+        let svg = band(Observable::BallSpeed)
+            .map(|b| {
+                lin_log_chart(
+                    &title,
+                    "ball speed [m/s]",
+                    &[(label.clone(), color(0), b)],
+                    true,
+                    t_max,
+                )
+                .map(Some)
+            })
+            .unwrap_or(Ok(None));
+        sink.emit(
+            &format!("speed_p{}", p.point),
+            "Per swept value",
+            Placement::Gallery,
+            format!(
+                "Ball speed |v| vs time during the shot for {label}, N = {n} repetitions. Left, linear as in the study: mean ± 1 sample std (ddof = 1). Right, log y, so the speed after the impact shows: {GEO}, band = {GEO_BAND}{}. {}",
+                few(n),
+                mirrors(Some("Figs 4–6, 14"))
+            ),
+            svg,
+            &title,
+        )?;
+        if band(Observable::BallDepth).is_some() {
+            let title = format!("Ball depth vs time — {label}");
+            sink.emit(
+                &format!("depth_p{}", p.point),
+                "Per swept value",
+                Placement::Gallery,
+                format!(
+                    "Ball depth (its lowest point below the highest bead's top) vs time for {label}, each of the N = {n} repetitions (grey), and for each fitted repetition the drag law m z̈ = m g − k z − (m/d₁) ż² of Katsuragi & Durian (2007) with its own fitted k and d₁, integrated from its first contact, its speed there and its local surface (red, dashed). Runs left out of the fit (ball near the floor, ball left the bed) have no red curve; the time axis ends at three times the longest fitted penetration. {}",
+                    mirrors(None)
+                ),
+                impact::depth_law_svg(d, p.point, &title, t_max),
+                &title,
+            )?;
+        }
+    }
+
+    let has_drag = d.runs.iter().any(|r| {
+        r.meta
+            .as_ref()
+            .and_then(|m| m.drag.as_ref())
+            .is_some_and(|m| m.k.is_some())
+    });
+
+    // Overlays and summaries, one panel per value of the later axes.
+    for (g, (panel, pts)) in panels(d).into_iter().enumerate() {
+        let suffix = if panel.is_empty() {
+            String::new()
+        } else {
+            format!(" — {panel}")
+        };
+        let curves_of = |obs: Observable| -> Vec<(String, RGBColor, &Band)> {
+            pts.iter()
+                .enumerate()
+                .filter_map(|(i, p)| {
+                    a.bands
+                        .get(&(p.point, obs.name().to_string()))
+                        .filter(|b| !b.t.is_empty())
+                        .map(|b| (legend_of(p, &panel), color(i), b))
+                })
+                .collect()
+        };
+        // Kinetic energy: geometric means on log y.
+        let title = format!("Kinetic energy vs time{suffix}");
+        let curves = curves_of(Observable::KineticEnergy);
+        let svg = if curves.is_empty() {
+            Ok(None)
+        } else {
+            band_chart(
+                &curves,
+                ChartOpts {
+                    title: &title,
+                    y_desc: "kinetic energy [J]",
+                    bands: false,
+                    log_y: true,
+                    stat: Stat::Geometric,
+                    t_max,
+                    title_size: 18,
+                },
+            )
+            .map(Some)
+        };
+        sink.emit(
+            &format!("ke_overlay_g{g}"),
+            "Overlays",
+            Placement::Key(0),
+            format!(
+                "Kinetic energy vs time (log y), one curve per value of {x_key}{suffix}; each curve is the {GEO} over the repetitions of its point. {}",
+                mirrors(Some("Figs 11, 15, 19"))
+            ),
+            svg,
+            &title,
+        )?;
+        let title = format!("Ball speed vs time{suffix}");
+        let curves = curves_of(Observable::BallSpeed);
+        let svg = if curves.is_empty() {
+            Ok(None)
+        } else {
+            lin_log_chart(&title, "ball speed [m/s]", &curves, false, t_max).map(Some)
+        };
+        if ball {
+            sink.emit(
+            &format!("speed_overlay_g{g}"),
+            "Overlays",
+            Placement::Key(1),
+            format!(
+                "Ball speed vs time, one curve per value of {x_key}{suffix}: left linear (arithmetic mean over the repetitions, as in the study), right log y ({GEO}), where the speeds after the impact separate. {}",
+                mirrors(Some("Figs 11, 16"))
+            ),
+            svg,
+            &title,
+        )?;
+        }
+        let title = format!("Mean ball depth (penetration below the bed surface) vs time{suffix}");
+        let curves = curves_of(Observable::BallDepth);
+        let svg = if curves.is_empty() {
+            Ok(None)
+        } else {
+            band_chart(
+                &curves,
+                ChartOpts {
+                    title: &title,
+                    y_desc: "ball depth [m]",
+                    bands: true,
+                    log_y: false,
+                    stat: Stat::Mean,
+                    t_max,
+                    title_size: 16,
+                },
+            )
+            .map(Some)
+        };
+        if ball {
+            sink.emit(
+            &format!("depth_overlay_g{g}"),
+            "Overlays",
+            Placement::Gallery,
+            format!(
+                "Ball depth below the bed surface vs time, one curve per value of {x_key}{suffix}: mean ± 1 sample std (ddof = 1) over the repetitions of its point. {}",
+                mirrors(None)
+            ),
+            svg,
+            &title,
+        )?;
+        }
+
+        let (xs, xl) = x_positions(&pts, &x_keys);
+        let series_of = |metric: Metric| -> Vec<(f64, f64, f64)> {
+            pts.iter()
+                .zip(&xs)
+                .filter_map(|(p, &x)| {
+                    let (m, s, _) = a.point_metrics.get(&(p.point, metric.name().to_string()))?;
+                    Some((x, (*m)?, s.unwrap_or(0.0)))
+                })
+                .collect()
+        };
+        let stats = "per run, then mean ± 1 sample std (ddof = 1) over the repetitions of each point (error bars)";
+        // Time to stabilisation: the study's measure and the bed's.
+        let title = format!("Time to stabilisation{suffix}");
+        let both: Vec<ErrorSeries> = [
+            (
+                "stop rule fired (the study's measure)".to_string(),
+                color(0),
+                series_of(Metric::TimeToStabilisation),
+            ),
+            (
+                format!("bed settled: KE < {SETTLE_FRACTION:.0e} × peak for good"),
+                color(3),
+                series_of(Metric::BedSettleTime),
+            ),
+        ]
+        .into_iter()
+        .filter(|s| !s.2.is_empty())
+        .collect();
+        let svg = if both.is_empty() {
+            Ok(None)
+        } else {
+            errorbar_chart(&title, &x_desc(&x_keys), "time [s]", &both, xl.as_deref()).map(Some)
+        };
+        sink.emit(
+            &format!("sum_tstab_g{g}"),
+            "Summaries against the swept parameter",
+            Placement::Key(2),
+            format!(
+                "Time to stabilisation against {x_key}{suffix}, two measures: when the shot's stop rule fired (the study's \"time to stabilisation\"; it cannot come before stop.min_time, so it mostly measures the rule), and when the bed settled: the time after which the total kinetic energy stays below {SETTLE_FRACTION:.0e} of its peak in the shot (runs still above it when they stopped have no value and are left out). {stats}. {}",
+                mirrors(Some("Figs 9, 12, 20"))
+            ),
+            svg,
+            &title,
+        )?;
+        for (metric, short, ylab, what, mirror) in [
+            (
+                Metric::MeanKineticEnergy,
+                "sum_ke",
+                "time-mean kinetic energy [J]",
+                "Mean kinetic energy over the shot",
+                Some("Figs 7, 12, 20"),
+            ),
+            (
+                Metric::MeanBallSpeed,
+                "sum_speed",
+                "time-mean ball speed [m/s]",
+                "Mean ball speed over the shot",
+                Some("Figs 8, 12, 20"),
+            ),
+            (
+                Metric::MaxDepth,
+                "sum_depth",
+                "max penetration depth [m]",
+                "Maximum penetration depth",
+                None,
+            ),
+            (
+                Metric::EnergyDissipated,
+                "sum_dissipated",
+                "energy dissipated [J]",
+                "Energy dissipated in the shot",
+                None,
+            ),
+            (
+                Metric::DragK,
+                "sum_drag_k",
+                "k [N/m]",
+                "Drag-law k (Katsuragi–Durian, fitted runs)",
+                None,
+            ),
+            (
+                Metric::DragD1,
+                "sum_drag_d1",
+                "d₁ [m]",
+                "Drag-law d₁ (Katsuragi–Durian, fitted runs)",
+                None,
+            ),
+        ] {
+            // The drag law's summaries only for sweeps with a fitted run.
+            if matches!(metric, Metric::DragK | Metric::DragD1) && !has_drag
+                || matches!(metric, Metric::MeanBallSpeed | Metric::MaxDepth) && !ball
+            {
+                continue;
+            }
+            let pts_e = series_of(metric);
+            let title = format!("{what}{suffix}");
+            let svg = if pts_e.is_empty() {
+                Ok(None)
+            } else {
+                errorbar_chart(
+                    &title,
+                    &x_desc(&x_keys),
+                    ylab,
+                    &[(String::new(), color(0), pts_e)],
+                    xl.as_deref(),
+                )
+                .map(Some)
+            };
+            sink.emit(
+                &format!("{short}_g{g}"),
+                "Summaries against the swept parameter",
+                Placement::Gallery,
+                format!(
+                    "{what} against {x_key}{suffix}: {stats}. {}",
+                    mirrors(mirror)
+                ),
+                svg,
+                &title,
+            )?;
+        }
+    }
+
+    // Maximum overlap ratio per run.
+    let mut pts = Vec::new();
+    let mut legend = BTreeMap::new();
+    let mut order: Vec<usize> = (0..d.runs.len()).collect();
+    order.sort_by_key(|&i| (d.runs[i].point, d.runs[i].repetition));
+    for (k, &ri) in order.iter().enumerate() {
+        let r = &d.runs[ri];
+        if let Some(v) = d.series.get(&ri).and_then(|s| s.max_overlap_all) {
+            let pi = d
+                .points
+                .iter()
+                .position(|p| p.point == r.point)
+                .unwrap_or(0);
+            pts.push((k, v, pi));
+            legend.entry(pi).or_insert_with(|| d.points[pi].label());
+        }
+    }
+    let title = "Maximum overlap ratio per run";
+    let svg = if pts.is_empty() {
+        Ok(None)
+    } else {
+        per_run_chart(title, "max overlap ratio [-]", &pts, &legend).map(Some)
+    };
+    sink.emit(
+        "overlap_runs",
+        "Contacts",
+        Placement::Gallery,
+        "Maximum overlap ratio (overlap over bead size, as stored in series.parquet) of each run over both phases, runs in table order, coloured by point. Small values (well below 0.1) mean the contacts stayed physical. Not in the study (extension).".to_string(),
+        svg,
+        title,
+    )?;
+
+    // Side views: each from its run's own box side (config.toml).
+    for p in &d.points {
+        let first = d
+            .runs
+            .iter()
+            .filter(|r| {
+                r.point == p.point
+                    && r.folder.join("final.xyz").exists()
+                    && r.folder.join("bed.xyz").exists()
+            })
+            .min_by_key(|r| (!r.done(), r.repetition));
+        let title = format!("Side view of the bed — {}", p.label());
+        let svg = match first {
+            Some(r) => side_view(
+                &title,
+                &r.folder.join("bed.xyz"),
+                &r.folder.join("final.xyz"),
+                r.box_side(),
+            ),
+            None => Ok(None),
+        };
+        sink.emit(
+            &format!("side_p{}", p.point),
+            "Side views",
+            Placement::Gallery,
+            format!(
+                "Slice |x − W/2| < {SLICE_HALF} m through the ball's path (W = {} m, box.side of the run), y–z plane, {} (repetition {}): beads as circles, after-impact beads coloured by displacement |r_final − r_bed| (colour bar), ball in grey-black. {}",
+                first.map_or("–".to_string(), |r| format!("{}", r.box_side())),
+                p.label(),
+                first
+                    .map(|r| r.repetition.to_string())
+                    .unwrap_or_else(|| "–".into()),
+                mirrors(None)
+            ),
+            svg,
+            &title,
+        )?;
+    }
+    Ok(Rendered::new(sink.figs, String::new()))
+}
