@@ -4,11 +4,14 @@
 //! `data` loads a sweep folder, `chart` is the chart toolkit (and
 //! `animate` the animation), `sections` the page's sections, one file
 //! each, and `page` lays them out; `compare` sets two sweeps side by side.
+//! The markup and prose of the pages are templates (`templates/`, through
+//! `html`).
 
 pub mod animate;
 pub mod chart;
 pub mod compare;
 pub mod data;
+mod html;
 pub mod page;
 pub mod sections;
 pub mod stats;
@@ -62,7 +65,7 @@ pub fn build_report(dir: &Path) -> Result<PathBuf, ReportError> {
     write_csv(&dir.join("summary.csv"), &mut agg.summary)?;
     write_csv(&dir.join("runs.csv"), &mut agg.runs)?;
     let sections = sections::render(&d, &agg)?;
-    let html = page::render(&d, &agg, &sections);
+    let html = page::render(&d, &agg, &sections)?;
     let out = dir.join("index.html");
     write_atomic(&out, html.as_bytes())?;
     Ok(out)
