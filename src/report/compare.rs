@@ -5,7 +5,6 @@
 //! simulates nothing and writes only into its own output folder.
 
 use std::collections::BTreeMap;
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use plotters::prelude::*;
@@ -19,9 +18,10 @@ use super::chart::{
 use super::data::{self, Aggregates, Band, Point, SETTLE_FRACTION, SweepData, value_text};
 use super::page::flatten;
 use super::stats::mean_sd;
-use super::{ReportError, esc};
+use super::{ReportError, html};
 use crate::store::write_atomic;
 use crate::store::{Metric, Observable};
+use serde::Serialize;
 
 /// The instants the side-by-side table reads the curves at [s] (the study's
 /// Figs 7–8 are read there in the README).
@@ -505,7 +505,7 @@ pub fn build_compare(a: &Path, b: &Path, out: &Path) -> Result<PathBuf, ReportEr
         &x_key,
         &sink.figs,
         out,
-    );
+    )?;
     let path = out.join("index.html");
     write_atomic(&path, html.as_bytes())?;
     Ok(path)
@@ -537,6 +537,45 @@ fn cell(v: Option<(f64, f64, usize)>, digits: usize) -> String {
     }
 }
 
+/// One side's row of the page's first table.
+#[derive(Serialize)]
+struct SideRow<'a> {
+    tag: &'static str,
+    dir: String,
+    profile: &'static str,
+    description: &'a str,
+    done: usize,
+    runs: usize,
+    link: String,
+    name: &'a str,
+}
+
+/// A swept value's row of the side-by-side table: its value, then A's and
+/// B's cell of each column.
+#[derive(Serialize)]
+struct PairRow {
+    value: String,
+    cells: Vec<(String, String)>,
+}
+
+/// A figure as the page lists it.
+#[derive(Serialize)]
+struct FigureView<'a> {
+    file: &'a str,
+    caption: &'a str,
+    wide: bool,
+    /// The section heading before it ("" for none).
+    heading: &'a str,
+}
+
+/// A base parameter that differs: its key, A's value, B's.
+#[derive(Serialize)]
+struct DifferRow<'a> {
+    key: &'a str,
+    a: String,
+    b: String,
+}
+
 #[allow(clippy::too_many_arguments)]
 fn page(
     sa: &Side,
@@ -547,38 +586,21 @@ fn page(
     x_key: &str,
     figs: &[Figure],
     out: &Path,
-) -> String {
-    let mut h = String::new();
-    let title = format!("{la} beside {lb}");
-    let _ = write!(
-        h,
-        "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>{} — cannonball compare</title>\n<style>{}</style>\n</head>\n<body>\n<h1>{}</h1>\n",
-        esc(&title),
-        super::page::CSS,
-        esc(&title)
-    );
-    let _ = writeln!(
-        h,
-        "<table><tr><th></th><th>sweep</th><th>profile</th><th>description</th><th>runs done / planned</th><th>its report</th></tr>"
-    );
-    for (tag, s) in [("A (solid, blue)", sa), ("B (dashed, red)", sb)] {
-        let done = s.data.runs.iter().filter(|r| r.done()).count();
-        let link = relative(out, &s.dir);
-        let _ = writeln!(
-            h,
-            "<tr><td>{tag}</td><td><code>{}</code></td><td><code>{}</code></td><td>{}</td><td>{done} / {}</td><td><a href=\"{}index.html\">{}</a></td></tr>",
-            esc(&s.dir.display().to_string()),
-            s.data.info.base.profile.name(),
-            esc(&s.data.info.description),
-            s.data.runs.len(),
-            esc(&link),
-            esc(&s.data.info.name)
-        );
-    }
-    let _ = writeln!(h, "</table>");
-    for w in sa.data.warnings.iter().chain(&sb.data.warnings) {
-        let _ = writeln!(h, "<p class=\"warn\">warning: {}</p>", esc(w));
-    }
+) -> Result<String, ReportError> {
+    let sides: Vec<SideRow> = [("A (solid, blue)", sa), ("B (dashed, red)", sb)]
+        .into_iter()
+        .map(|(tag, s)| SideRow {
+            tag,
+            dir: s.dir.display().to_string(),
+            profile: s.data.info.base.profile.name(),
+            description: &s.data.info.description,
+            done: s.data.runs.iter().filter(|r| r.done()).count(),
+            runs: s.data.runs.len(),
+            link: relative(out, &s.dir),
+            name: &s.data.info.name,
+        })
+        .collect();
+    let warnings: Vec<&String> = sa.data.warnings.iter().chain(&sb.data.warnings).collect();
     let only: Vec<String> = pairs
         .iter()
         .filter(|(a, b)| a.is_none() || b.is_none())
@@ -591,83 +613,64 @@ fn page(
             )
         })
         .collect();
-    if !only.is_empty() {
-        let _ = writeln!(
-            h,
-            "<p class=\"warn\">Points in one sweep only: {}.</p>",
-            esc(&only.join("; "))
-        );
-    }
 
     // The side-by-side table.
-    let _ = writeln!(
-        h,
-        "<h2 id=\"results\">Side by side</h2>\n<p>Per swept value, A | B: mean ± 1 sample std (ddof = 1) over the done repetitions (n). KE and ball speed at a time are read at the sample nearest it in each run. <em>Later KE hump</em>: the time of the mean curve's largest rise above its lowest value since {HUMP_AFTER} s, where it stands more than 1.5× above that value and the rise is at least a tenth of the curve at {HUMP_AFTER} s, else –. <em>Stop rule</em>: when the shot's stop rule fired (the study's \"time to stabilisation\"); <em>bed settled</em>: KE below {SETTLE_FRACTION:.0e} of its shot peak for good.</p>"
-    );
-    let _ = writeln!(
-        h,
-        "<table><tr><th rowspan=\"2\">{}</th><th colspan=\"2\">n</th><th colspan=\"2\">KE at {KE_AT} s [J]</th><th colspan=\"2\">ball speed at {SPEED_AT} s [m/s]</th><th colspan=\"2\">later KE hump [s]</th><th colspan=\"2\">stop rule [s]</th><th colspan=\"2\">bed settled [s]</th><th colspan=\"2\">KE at {KE_LATE_AT} s [J]</th></tr>\n<tr>{}</tr>",
-        esc(x_key),
-        "<th>A</th><th>B</th>".repeat(7)
-    );
-    for (pa, pb) in pairs {
-        let both = |f: &dyn Fn(&Side, &Point) -> String| -> String {
-            let a = pa.map_or("–".into(), |p| f(sa, p));
-            let b = pb.map_or("–".into(), |p| f(sb, p));
-            format!("<td>{}</td><td>{}</td>", esc(&a), esc(&b))
-        };
-        let n = both(&|s, p| {
-            s.data
-                .runs
-                .iter()
-                .filter(|r| r.point == p.point && r.done())
-                .count()
-                .to_string()
-        });
-        let ke = both(&|s, p| cell(s.stat_at(p, Observable::KineticEnergy, KE_AT), 1));
-        let sp = both(&|s, p| cell(s.stat_at(p, Observable::BallSpeed, SPEED_AT), 2));
-        let hump = both(&|s, p| {
-            s.later_hump(p)
-                .map_or("–".into(), |(t, e)| format!("{t:.3} ({e:.2} J)"))
-        });
-        let stop = both(&|s, p| cell(s.metric(p, Metric::TimeToStabilisation), 3));
-        let bed = both(&|s, p| cell(s.metric(p, Metric::BedSettleTime), 3));
-        let late = both(&|s, p| cell(s.stat_at(p, Observable::KineticEnergy, KE_LATE_AT), 2));
-        let _ = writeln!(
-            h,
-            "<tr><td>{}</td>{n}{ke}{sp}{hump}{stop}{bed}{late}</tr>",
-            esc(&value_of(*pa, *pb))
-        );
-    }
-    let _ = writeln!(h, "</table>");
+    let rows: Vec<PairRow> = pairs
+        .iter()
+        .map(|(pa, pb)| {
+            let both = |f: &dyn Fn(&Side, &Point) -> String| -> (String, String) {
+                (
+                    pa.map_or("–".into(), |p| f(sa, p)),
+                    pb.map_or("–".into(), |p| f(sb, p)),
+                )
+            };
+            let cells = vec![
+                both(&|s, p| {
+                    s.data
+                        .runs
+                        .iter()
+                        .filter(|r| r.point == p.point && r.done())
+                        .count()
+                        .to_string()
+                }),
+                both(&|s, p| cell(s.stat_at(p, Observable::KineticEnergy, KE_AT), 1)),
+                both(&|s, p| cell(s.stat_at(p, Observable::BallSpeed, SPEED_AT), 2)),
+                both(&|s, p| {
+                    s.later_hump(p)
+                        .map_or("–".into(), |(t, e)| format!("{t:.3} ({e:.2} J)"))
+                }),
+                both(&|s, p| cell(s.metric(p, Metric::TimeToStabilisation), 3)),
+                both(&|s, p| cell(s.metric(p, Metric::BedSettleTime), 3)),
+                both(&|s, p| cell(s.stat_at(p, Observable::KineticEnergy, KE_LATE_AT), 2)),
+            ];
+            PairRow {
+                value: value_of(*pa, *pb),
+                cells,
+            }
+        })
+        .collect();
 
     // Figures by section.
     let mut section = "";
-    for Figure {
-        file,
-        section: sec,
-        caption: cap,
-        ..
-    } in figs
-    {
-        if sec != section {
-            section = sec;
-            let _ = writeln!(h, "<h2>{}</h2>", esc(sec));
-        }
-        let class =
-            if file.contains("_overlay") || file.contains("/ke_p") || file.contains("/speed_p") {
-                " class=\"wide\""
+    let figures: Vec<FigureView> = figs
+        .iter()
+        .map(|f| {
+            let heading = if f.section != section {
+                section = &f.section;
+                section
             } else {
                 ""
             };
-        let _ = writeln!(
-            h,
-            "<figure{class}><img src=\"{}\" alt=\"{}\"><figcaption>{}</figcaption></figure>",
-            esc(file),
-            esc(cap),
-            esc(cap)
-        );
-    }
+            FigureView {
+                file: &f.file,
+                caption: &f.caption,
+                wide: ["_overlay", "/ke_p", "/speed_p"]
+                    .iter()
+                    .any(|k| f.file.contains(k)),
+                heading,
+            }
+        })
+        .collect();
 
     // What differs between the two sweeps' base parameters.
     let flat = |s: &Side| {
@@ -680,34 +683,39 @@ fn page(
     let (fa, fb) = (flat(sa), flat(sb));
     let keys: std::collections::BTreeSet<&String> = fa.keys().chain(fb.keys()).collect();
     let text = |v: Option<&Value>| v.map_or("–".to_string(), value_text);
-    let diff: Vec<(&String, String, String)> = keys
+    let differ: Vec<DifferRow> = keys
         .into_iter()
         .filter(|k| fa.get(*k) != fb.get(*k) && !["name", "description"].contains(&k.as_str()))
-        .map(|k| (k, text(fa.get(k)), text(fb.get(k))))
+        .map(|k| DifferRow {
+            key: k,
+            a: text(fa.get(k)),
+            b: text(fb.get(k)),
+        })
         .collect();
-    let _ = writeln!(
-        h,
-        "<details id=\"parameters\" open><summary>Base parameters that differ ({})</summary>\n<p>Besides the model each profile runs (README, \"The study's code as a profile\").</p>\n<table><tr><th>parameter</th><th>A: {}</th><th>B: {}</th></tr>",
-        diff.len(),
-        esc(la),
-        esc(lb)
-    );
-    for (k, va, vb) in diff {
-        let _ = writeln!(
-            h,
-            "<tr><td><code>{}</code></td><td>{}</td><td>{}</td></tr>",
-            esc(k),
-            esc(&va),
-            esc(&vb)
-        );
-    }
-    let _ = writeln!(
-        h,
-        "</table>\n</details>\n<p>Built by <code>cannonball compare {} {}</code>.</p>\n</body>\n</html>",
-        esc(&sa.dir.display().to_string()),
-        esc(&sb.dir.display().to_string())
-    );
-    h
+
+    html::render(
+        "compare.html",
+        minijinja::context! {
+            title => format!("{la} beside {lb}"),
+            css => html::safe(super::page::CSS),
+            sides,
+            warnings,
+            only => only.join("; "),
+            hump_after => HUMP_AFTER.to_string(),
+            settle_fraction => format!("{SETTLE_FRACTION:.0e}"),
+            x_key,
+            ke_at => KE_AT.to_string(),
+            speed_at => SPEED_AT.to_string(),
+            ke_late_at => KE_LATE_AT.to_string(),
+            rows,
+            figures,
+            differ,
+            label_a => la,
+            label_b => lb,
+            dir_a => sa.dir.display().to_string(),
+            dir_b => sb.dir.display().to_string(),
+        },
+    )
 }
 
 #[cfg(test)]

@@ -12,7 +12,19 @@ use serde::Serialize;
 use super::{ReportError, esc};
 
 /// Every template, by name.
-const TEMPLATES: &[(&str, &str)] = &[("page.html", include_str!("templates/page.html"))];
+const TEMPLATES: &[(&str, &str)] = &[
+    ("page.html", include_str!("templates/page.html")),
+    ("compare.html", include_str!("templates/compare.html")),
+    (
+        "work_precision.html",
+        include_str!("templates/work_precision.html"),
+    ),
+    (
+        "impact_laws.html",
+        include_str!("templates/impact_laws.html"),
+    ),
+    ("repose.html", include_str!("templates/repose.html")),
+];
 
 fn env() -> &'static Environment<'static> {
     static ENV: OnceLock<Environment<'static>> = OnceLock::new();

@@ -7,8 +7,6 @@
 //! against Uehara's scaling variable, the fitted exponents with 95%
 //! intervals next to Uehara's, and the μ the prefactor implies.
 
-use std::fmt::Write as _;
-
 use plotters::prelude::*;
 
 use super::Rendered;
@@ -17,9 +15,10 @@ use crate::analysis::scaling::{self, Estimate, UEHARA};
 use crate::report::chart::{DE, FONT, FigureSink, H, Placement, W};
 use crate::report::data::{RunInfo, SweepData};
 use crate::report::stats::mean_sd;
-use crate::report::{ReportError, esc};
+use crate::report::{ReportError, html};
 use crate::scenario::params::{MassRule, Params};
 use crate::store::Observable;
+use serde::Serialize;
 
 fn drag_of(r: &RunInfo) -> Option<&DragMetrics> {
     r.meta.as_ref()?.drag.as_ref()
@@ -304,83 +303,68 @@ fn est(e: &Option<Estimate>) -> String {
 /// The figures and the HTML of the impact-law sections, the figures in
 /// its HTML; empty when no run has a drag fit.
 pub fn render(d: &SweepData) -> Result<Rendered, ReportError> {
-    let mut html = String::new();
     if !d.runs.iter().any(|r| drag_of(r).is_some()) {
         return Ok(Rendered::default());
     }
     let mut sink = FigureSink::new(&d.dir, "no stored run has a fit")?;
-    let pf = point_fits(d);
-    let _ = writeln!(
-        html,
-        "<h2 id=\"drag-law\">Drag law (Katsuragi &amp; Durian 2007)</h2>\n<p>Each run's penetration fitted to m z̈ = m g − k z − (m/d₁) ż² (z the depth of the ball's lowest point below the surface, positive down, zero at first contact), in its once-integrated form (linear in k/m and 1/d₁) from the first contact to where the ball stops going down. Runs whose ball came within one bead diameter of the floor, or left the bed, are left out and counted. Not in the study (extension).</p>\n<table class=\"runs\"><tr><th>point</th><th>fitted / runs</th><th>k [N/m]</th><th>d₁ [m]</th><th>R²</th><th>impact speed [m/s]</th><th>surface below the highest bead [m]</th><th>final depth [m]</th><th>left out</th></tr>"
-    );
-    for p in &pf {
-        let col = |f: &dyn Fn(&DragMetrics) -> Option<f64>| {
-            mean_sd(&p.fitted.iter().filter_map(f).collect::<Vec<_>>())
-        };
-        let out = [
-            ("floor", p.floor),
-            ("left the bed", p.left),
-            ("too few samples", p.too_few),
-        ]
+    let points: Vec<FitRow> = point_fits(d)
         .iter()
-        .filter(|x| x.1 > 0)
-        .map(|x| format!("{} {}", x.1, x.0))
-        .collect::<Vec<_>>()
-        .join(", ");
-        let _ = writeln!(
-            html,
-            "<tr><td>{}</td><td>{} / {}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
-            esc(&p.label),
-            p.fitted.len(),
-            p.runs,
-            fmt_ms(col(&|m| m.k), 3),
-            fmt_ms(col(&|m| m.d1), 3),
-            col(&|m| m.r2).map_or("—".into(), |(m, _)| format!("{m:.3}")),
-            fmt_ms(col(&|m| m.impact_speed), 3),
-            fmt_ms(col(&|m| m.surface_offset), 2),
-            fmt_ms(col(&|m| m.final_depth), 3),
-            if out.is_empty() { "—".into() } else { out },
-        );
-    }
-    html.push_str("</table>\n");
-    let _ = writeln!(
-        html,
-        "<p>k and d₁ against the swept parameter are in the summaries (<em>Drag-law k</em>, <em>Drag-law d₁</em>), and each point's depth figure (<em>Per swept value</em>) draws the law fitted to each repetition over its measured depth.</p>"
-    );
+        .map(|p| {
+            let col = |f: &dyn Fn(&DragMetrics) -> Option<f64>| {
+                mean_sd(&p.fitted.iter().filter_map(f).collect::<Vec<_>>())
+            };
+            let out = [
+                ("floor", p.floor),
+                ("left the bed", p.left),
+                ("too few samples", p.too_few),
+            ]
+            .iter()
+            .filter(|x| x.1 > 0)
+            .map(|x| format!("{} {}", x.1, x.0))
+            .collect::<Vec<_>>()
+            .join(", ");
+            FitRow {
+                label: p.label.clone(),
+                fitted: p.fitted.len(),
+                runs: p.runs,
+                k: fmt_ms(col(&|m| m.k), 3),
+                d1: fmt_ms(col(&|m| m.d1), 3),
+                r2: col(&|m| m.r2).map_or("—".into(), |(m, _)| format!("{m:.3}")),
+                impact_speed: fmt_ms(col(&|m| m.impact_speed), 3),
+                surface: fmt_ms(col(&|m| m.surface_offset), 2),
+                final_depth: fmt_ms(col(&|m| m.final_depth), 3),
+                left_out: if out.is_empty() { "—".into() } else { out },
+            }
+        })
+        .collect();
+    let uehara = uehara_view(d, &mut sink)?;
+    let html = html::render("impact_laws.html", minijinja::context! { points, uehara })?;
+    Ok(Rendered::new(sink.figs, html))
+}
 
-    // Uehara's scaling, when the sweep varies the drop and the ball.
+/// Uehara's scaling, when the sweep varies the drop and the ball: the fit
+/// and its figure (written into `sink`).
+fn uehara_view(d: &SweepData, sink: &mut FigureSink) -> Result<Option<UeharaView>, ReportError> {
     let pts: Vec<scaling::Point> = d.runs.iter().filter_map(uehara_point).collect();
     let Some(fit) = scaling::fit(&pts) else {
-        return Ok(Rendered::new(sink.figs, html));
+        return Ok(None);
     };
     if fit.exponents[0].is_none() || fit.exponents[1..].iter().all(Option::is_none) {
-        return Ok(Rendered::new(sink.figs, html));
+        return Ok(None);
     }
     let pre = scaling::prefactor(&pts);
-    let _ = writeln!(
-        html,
-        "<h2 id=\"uehara\">Penetration depth scaling (Uehara et al. 2003)</h2>\n<p>d = (0.14/μ) (ρ_b/ρ_g)^1/2 D_b^2/3 H^1/3, H = h + d, with d the ball's final depth, h = v²/2g the free-fall height of its measured impact speed, ρ_g the grains' density. Fitted by least squares on ln d against ln H, ln D_b, ln(ρ_b/ρ_g) and an intercept, over {} runs (R² = {:.3}); intervals are 95% (Student's t). Not in the study (extension).</p>\n<table class=\"runs\"><tr><th>exponent of</th><th>fitted [95% interval]</th><th>Uehara</th><th>covered</th></tr>",
-        fit.points, fit.r2
-    );
-    for (j, name) in ["H = h + d", "D_b", "ρ_b/ρ_g"].iter().enumerate() {
-        let _ = writeln!(
-            html,
-            "<tr><td>{name}</td><td>{}</td><td>{:.3}</td><td>{}</td></tr>",
-            est(&fit.exponents[j]),
-            UEHARA[j],
-            fit.exponents[j].map_or("—", |e| if e.covers(UEHARA[j]) { "yes" } else { "no" })
-        );
-    }
-    if let Some(p) = &pre {
-        let _ = writeln!(
-            html,
-            "<tr><td>effective μ = 0.14 / prefactor (Uehara's exponents)</td><td>{:.3} [{:.3}, {:.3}]</td><td>tan(angle of repose)</td><td>—</td></tr>",
-            p.mu.value, p.mu.lo, p.mu.hi
-        );
-    }
-    html.push_str("</table>\n");
-    let f = sink.emit(
+    let exponents = ["H = h + d", "D_b", "ρ_b/ρ_g"]
+        .iter()
+        .enumerate()
+        .map(|(j, name)| ExponentRow {
+            name,
+            fitted: est(&fit.exponents[j]),
+            uehara: format!("{:.3}", UEHARA[j]),
+            covered: fit.exponents[j]
+                .map_or("—", |e| if e.covers(UEHARA[j]) { "yes" } else { "no" }),
+        })
+        .collect();
+    let figure = sink.emit(
         "uehara",
         "Penetration depth scaling",
         Placement::Embedded,
@@ -388,9 +372,47 @@ pub fn render(d: &SweepData) -> Result<Rendered, ReportError> {
         uehara_svg(&pts, pre.as_ref()),
         "Penetration depth scaling",
     )?;
-    let _ = writeln!(
-        html,
-        "<figure><img src=\"{f}\" alt=\"Uehara scaling\"><figcaption>Final depth against (ρ_b/ρ_g)^1/2 D_b^2/3 H^1/3, every fitted run; the line is Uehara's law at the fitted μ.</figcaption></figure>"
-    );
-    Ok(Rendered::new(sink.figs, html))
+    Ok(Some(UeharaView {
+        runs: fit.points,
+        r2: format!("{:.3}", fit.r2),
+        exponents,
+        mu: pre.map_or(String::new(), |p| {
+            format!("{:.3} [{:.3}, {:.3}]", p.mu.value, p.mu.lo, p.mu.hi)
+        }),
+        figure,
+    }))
+}
+
+/// A point's row of the drag-law table.
+#[derive(Serialize)]
+struct FitRow {
+    label: String,
+    fitted: usize,
+    runs: usize,
+    k: String,
+    d1: String,
+    r2: String,
+    impact_speed: String,
+    surface: String,
+    final_depth: String,
+    left_out: String,
+}
+
+/// Uehara's scaling as the section shows it.
+#[derive(Serialize)]
+struct UeharaView {
+    runs: usize,
+    r2: String,
+    exponents: Vec<ExponentRow>,
+    /// The effective μ of the prefactor ("" when there is none).
+    mu: String,
+    figure: String,
+}
+
+#[derive(Serialize)]
+struct ExponentRow {
+    name: &'static str,
+    fitted: String,
+    uehara: String,
+    covered: &'static str,
 }

@@ -12,7 +12,6 @@
 //! (the reference; `[[sweep.extra]]` adds it to a sweep).
 
 use std::collections::BTreeMap;
-use std::fmt::Write as _;
 
 use plotters::coord::combinators::IntoLogRange;
 use plotters::prelude::*;
@@ -24,10 +23,11 @@ use crate::report::chart::{
 };
 use crate::report::data::{RunInfo, RunSeries, SweepData};
 use crate::report::stats::mean_sd;
-use crate::report::{ReportError, esc};
+use crate::report::{ReportError, html};
 use crate::scenario::params::Scheme;
 use crate::store::Observable;
 use crate::store::Status;
+use serde::Serialize;
 
 /// The window after the first contact over which problem (b) compares the
 /// ball's trajectory [s].
@@ -645,7 +645,6 @@ fn stability_svg(d: &SweepData) -> Result<Option<String>, DE> {
 /// others in the gallery.
 pub fn render(d: &SweepData) -> Result<Rendered, ReportError> {
     let mut sink = FigureSink::new(&d.dir, "no stored run has this data")?;
-    let mut html = String::new();
     sink.emit(
         "residual_wall",
         "Error against run time",
@@ -673,43 +672,29 @@ pub fn render(d: &SweepData) -> Result<Rendered, ReportError> {
         .iter()
         .any(|c| c == "integrator.scheme" || c.starts_with("integrator.dt"));
     if metrics.is_empty() || !schemes_axis {
-        return Ok(Rendered::new(sink.figs, html));
+        return Ok(Rendered::new(sink.figs, String::new()));
     }
-    let _ = writeln!(
-        html,
-        "<h2 id=\"work-precision\">Work and precision</h2>\n<p>{}</p>",
-        if probe {
-            "Problem (a): the binary collision of SPEC §6 (two beads head-on, no gravity). Errors are relative to the closed forms, averaged over the repetitions, each of which starts the contact at another seeded point of a step."
-        } else {
-            "Problems (b) and (c): the ball's trajectory against the run at the smallest time step of the same seed (the reference), on the common sample times; (b) over the first 30 ms after the first contact, (c) over the whole shot, where the seed-to-seed spread of the same distance (between the references of different seeds) is shaded: below it a smaller dt buys nothing."
-        }
-    );
-    let _ = writeln!(
-        html,
-        "<table><tr><th>error of</th><th>scheme</th><th>fitted order</th><th>fit range dt [s]</th><th>points</th></tr>"
-    );
-    for m in &metrics {
-        for (s, pts) in &m.curves {
-            let o = fit_order(pts, m.floor);
-            let _ = writeln!(
-                html,
-                "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
-                esc(m.name),
-                s.name(),
-                o.map_or("–".into(), |o| format!("{:.2}", o.slope)),
-                o.map_or("–".into(), |o| format!(
-                    "{:.2e} – {:.2e}",
-                    o.dt_lo, o.dt_hi
-                )),
-                o.map_or(0, |o| o.points)
-            );
-        }
-    }
-    let _ = writeln!(html, "</table>");
+    let orders: Vec<OrderRow> = metrics
+        .iter()
+        .flat_map(|m| {
+            m.curves.iter().map(|(s, pts)| {
+                let o = fit_order(pts, m.floor);
+                OrderRow {
+                    metric: m.name,
+                    scheme: s.name(),
+                    order: o.map_or("–".into(), |o| format!("{:.2}", o.slope)),
+                    range: o.map_or("–".into(), |o| {
+                        format!("{:.2e} – {:.2e}", o.dt_lo, o.dt_hi)
+                    }),
+                    points: o.map_or(0, |o| o.points),
+                }
+            })
+        })
+        .collect();
+    let mut views = Vec::new();
     for (i, m) in metrics.iter().enumerate() {
-        let name = format!("wp_{i}");
-        sink.emit(
-            &name,
+        let file = sink.emit(
+            &format!("wp_{i}"),
             "Work and precision",
             Placement::Embedded,
             format!(
@@ -719,46 +704,77 @@ pub fn render(d: &SweepData) -> Result<Rendered, ReportError> {
             wp_svg(m).map(Some),
             "Work and precision",
         )?;
-        let _ = writeln!(
-            html,
-            "<figure class=\"wide\"><img src=\"fig/{name}.svg\" alt=\"{0}\"><figcaption>Error of the {0} against wall time and dt.</figcaption></figure>",
-            esc(m.name)
-        );
-        let _ = writeln!(
-            html,
-            "<details><summary>{}: the numbers, and the cheapest scheme at each error</summary>\n<table><tr><th>scheme</th><th>dt [s]</th><th>error [{}]</th><th>wall time [s]</th><th>n</th></tr>",
-            esc(m.name),
-            m.unit
-        );
-        for (s, pts) in &m.curves {
-            for p in pts {
-                let _ = writeln!(
-                    html,
-                    "<tr><td>{}</td><td>{:.3e}</td><td>{:.3e}</td><td>{:.3e}</td><td>{}</td></tr>",
-                    s.name(),
-                    p.dt,
-                    p.error,
-                    p.wall,
-                    p.n
-                );
-            }
-        }
-        let _ = writeln!(
-            html,
-            "</table>\n<table><tr><th>error at most</th><th>cheapest scheme</th><th>its dt [s]</th><th>wall time [s]</th></tr>"
-        );
-        for (level, s, p) in cheapest(m) {
-            let _ = writeln!(
-                html,
-                "<tr><td>{level:.0e}</td><td>{}</td><td>{:.3e}</td><td>{:.3e}</td></tr>",
-                s.name(),
-                p.dt,
-                p.wall
-            );
-        }
-        let _ = writeln!(html, "</table></details>");
+        views.push(MetricView {
+            file,
+            name: m.name,
+            unit: m.unit,
+            points: m
+                .curves
+                .iter()
+                .flat_map(|(s, pts)| {
+                    pts.iter().map(|p| PointRow {
+                        scheme: s.name(),
+                        dt: format!("{:.3e}", p.dt),
+                        error: format!("{:.3e}", p.error),
+                        wall: format!("{:.3e}", p.wall),
+                        n: p.n,
+                    })
+                })
+                .collect(),
+            cheapest: cheapest(m)
+                .into_iter()
+                .map(|(level, s, p)| CheapestRow {
+                    level: format!("{level:.0e}"),
+                    scheme: s.name(),
+                    dt: format!("{:.3e}", p.dt),
+                    wall: format!("{:.3e}", p.wall),
+                })
+                .collect(),
+        });
     }
+    let html = html::render(
+        "work_precision.html",
+        minijinja::context! { probe, orders, metrics => views },
+    )?;
     Ok(Rendered::new(sink.figs, html))
+}
+
+/// A row of the fitted orders.
+#[derive(Serialize)]
+struct OrderRow {
+    metric: &'static str,
+    scheme: &'static str,
+    order: String,
+    range: String,
+    points: usize,
+}
+
+/// An error measure as its section shows it: figure, numbers, cheapest
+/// scheme per error level.
+#[derive(Serialize)]
+struct MetricView {
+    file: String,
+    name: &'static str,
+    unit: &'static str,
+    points: Vec<PointRow>,
+    cheapest: Vec<CheapestRow>,
+}
+
+#[derive(Serialize)]
+struct PointRow {
+    scheme: &'static str,
+    dt: String,
+    error: String,
+    wall: String,
+    n: usize,
+}
+
+#[derive(Serialize)]
+struct CheapestRow {
+    level: String,
+    scheme: &'static str,
+    dt: String,
+    wall: String,
 }
 
 fn has_fraction_axis(d: &SweepData) -> bool {

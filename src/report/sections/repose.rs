@@ -4,8 +4,6 @@
 //! friction and rolling friction) the map of the angles. On the page only
 //! when a run has a heap.
 
-use std::fmt::Write as _;
-
 use plotters::prelude::*;
 
 use super::Rendered;
@@ -13,7 +11,8 @@ use crate::analysis::heap::HeapMetrics;
 use crate::report::chart::{DE, FONT, FigureSink, H, Placement, W};
 use crate::report::data::{RunInfo, SweepData};
 use crate::report::stats::mean_sd;
-use crate::report::{ReportError, esc};
+use crate::report::{ReportError, html};
+use serde::Serialize;
 
 fn heap_of(r: &RunInfo) -> Option<&HeapMetrics> {
     r.meta.as_ref()?.heap.as_ref()
@@ -52,54 +51,72 @@ pub fn point_angles(d: &SweepData) -> Vec<PointAngle> {
 
 /// The section's table and map (in its HTML); empty when no run has a heap.
 pub fn render(d: &SweepData) -> Result<Rendered, ReportError> {
-    let mut html = String::new();
     if !d.runs.iter().any(|r| heap_of(r).is_some()) {
         return Ok(Rendered::default());
     }
     let mut sink = FigureSink::new(&d.dir, "no stored run has a heap")?;
     let pts = point_angles(d);
-    let _ = writeln!(
-        html,
-        "<h2 id=\"repose\">Angle of repose</h2>\n<p>The heap each run left on the floor once its column spread (side walls taken away after the settle, no ball): the beads binned by their horizontal distance from the heap's axis, one bin per mean diameter, each bin's highest bead top; a straight line fitted to the flank, the tops between 20% and 80% of the peak's height and above 1.5 mean diameters (the crest and the runout's single layer left out), gives θ. A point whose beads all rolled away into a single layer has no heap. Mean ± sample standard deviation over the repetitions with a heap; the fit's own standard error is the mean of the runs'. Not in the study (extension).</p>\n<table class=\"runs\"><tr><th>point</th><th>heaps / runs</th><th>θ [°]</th><th>tan θ</th><th>fit s.e. [°]</th><th>R²</th><th>height [m]</th><th>runout [m]</th></tr>"
-    );
-    for p in &pts {
-        let col =
-            |f: &dyn Fn(&HeapMetrics) -> f64| mean_sd(&p.heaps.iter().map(f).collect::<Vec<_>>());
-        let ms = |v: Option<(f64, f64)>, prec: usize| {
-            v.map_or("—".into(), |(m, s)| format!("{m:.prec$} ± {s:.prec$}"))
-        };
-        let _ = writeln!(
-            html,
-            "<tr><td>{}</td><td>{} / {}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
-            esc(&p.label),
-            p.heaps.len(),
-            p.runs,
-            ms(p.angle(), 1),
-            ms(col(&|h| h.angle_deg.to_radians().tan()), 3),
-            col(&|h| h.angle_se_deg).map_or("—".into(), |(m, _)| format!("{m:.2}")),
-            col(&|h| h.r2).map_or("—".into(), |(m, _)| format!("{m:.3}")),
-            ms(col(&|h| h.height), 4),
-            ms(col(&|h| h.runout), 3),
-        );
-    }
-    html.push_str("</table>\n");
-    if let Some((ax, ay)) = two_axes(&pts) {
-        let f = sink.emit(
-            "repose_map",
-            "Angle of repose",
-            Placement::Embedded,
-            format!("The angle of repose over {ax} and {ay}: each cell's mean over its repetitions. Extension."),
-            map_svg(&pts, &ax, &ay),
-            "Angle of repose",
-        )?;
-        let _ = writeln!(
-            html,
-            "<figure><img src=\"{f}\" alt=\"angle of repose map\"><figcaption>The angle of repose [°] over {} and {}, the mean over each point's repetitions (± its spread).</figcaption></figure>",
-            esc(&ax),
-            esc(&ay)
-        );
-    }
+    let points: Vec<AngleRow> = pts
+        .iter()
+        .map(|p| {
+            let col = |f: &dyn Fn(&HeapMetrics) -> f64| {
+                mean_sd(&p.heaps.iter().map(f).collect::<Vec<_>>())
+            };
+            let ms = |v: Option<(f64, f64)>, prec: usize| {
+                v.map_or("—".into(), |(m, s)| format!("{m:.prec$} ± {s:.prec$}"))
+            };
+            AngleRow {
+                label: p.label.clone(),
+                heaps: p.heaps.len(),
+                runs: p.runs,
+                angle: ms(p.angle(), 1),
+                tan: ms(col(&|h| h.angle_deg.to_radians().tan()), 3),
+                se: col(&|h| h.angle_se_deg).map_or("—".into(), |(m, _)| format!("{m:.2}")),
+                r2: col(&|h| h.r2).map_or("—".into(), |(m, _)| format!("{m:.3}")),
+                height: ms(col(&|h| h.height), 4),
+                runout: ms(col(&|h| h.runout), 3),
+            }
+        })
+        .collect();
+    let angle_map = match two_axes(&pts) {
+        Some((x, y)) => Some(MapView {
+            file: sink.emit(
+                "repose_map",
+                "Angle of repose",
+                Placement::Embedded,
+                format!("The angle of repose over {x} and {y}: each cell's mean over its repetitions. Extension."),
+                map_svg(&pts, &x, &y),
+                "Angle of repose",
+            )?,
+            x,
+            y,
+        }),
+        None => None,
+    };
+    let html = html::render("repose.html", minijinja::context! { points, angle_map })?;
     Ok(Rendered::new(sink.figs, html))
+}
+
+/// A point's row of the section's table.
+#[derive(Serialize)]
+struct AngleRow {
+    label: String,
+    heaps: usize,
+    runs: usize,
+    angle: String,
+    tan: String,
+    se: String,
+    r2: String,
+    height: String,
+    runout: String,
+}
+
+/// The map of the angles over two swept axes.
+#[derive(Serialize)]
+struct MapView {
+    file: String,
+    x: String,
+    y: String,
 }
 
 /// The first two swept axes, when every point has a number on both.
