@@ -11,9 +11,9 @@ use plotters::prelude::*;
 use serde_json::Value;
 
 use super::chart::{
-    Area, ChartOpts, DE, ErrorSeries, FONT, Figure, FigureSink, GEO, GEO_BAND, H, Placement, Stat,
-    band_at, color, errorbar_chart, lin_log_chart, lin_log_panels, log_decades, time_chart, x_desc,
-    x_group, x_positions,
+    Area, ChartOpts, DE, ErrorSeries, FONT, Figure, FigureSink, H, Placement, Stat, band_at, color,
+    errorbar_chart, lin_log_chart, lin_log_panels, log_decades, time_chart, x_desc, x_group,
+    x_positions,
 };
 use super::data::{self, Aggregates, Band, Point, SETTLE_FRACTION, SweepData, value_text};
 use super::page::flatten;
@@ -368,9 +368,10 @@ pub fn build_compare(a: &Path, b: &Path, out: &Path) -> Result<PathBuf, ReportEr
             &format!("{short}_overlay"),
             "Both sweeps on shared axes",
             Placement::Gallery,
-            format!(
-                "{what} vs time during the shot, one colour per value of {x_key}: solid {la}, dashed {lb}. Left linear, arithmetic mean over each point's done repetitions (the study's view); right log y, {GEO}. The study's {mirror}."
-            ),
+            caption(
+                "overlay",
+                minijinja::context! { what, x_key, a => la, b => lb, mirror },
+            )?,
             svg,
             &title,
         )?;
@@ -410,9 +411,10 @@ pub fn build_compare(a: &Path, b: &Path, out: &Path) -> Result<PathBuf, ReportEr
                 &format!("{short}_p{i}"),
                 "Per swept value",
                 Placement::Gallery,
-                format!(
-                    "{what} vs time for {x_key} = {v}, {la} (blue) and {lb} (red). Left linear: mean ± 1 sample std (ddof = 1) over the done repetitions; right log y: {GEO}, band = {GEO_BAND}."
-                ),
+                caption(
+                    "per_value",
+                    minijinja::context! { what, x_key, value => v, a => la, b => lb },
+                )?,
                 svg,
                 &title,
             )?;
@@ -488,9 +490,10 @@ pub fn build_compare(a: &Path, b: &Path, out: &Path) -> Result<PathBuf, ReportEr
             &format!("sum_{short}"),
             "Summaries against the swept value",
             Placement::Gallery,
-            format!(
-                "{what} against {x_key}, {la} (blue) and {lb} (red): per run, then mean ± 1 sample std (ddof = 1) over the done repetitions of each point (error bars; runs without the value are left out)."
-            ),
+            caption(
+                "summary",
+                minijinja::context! { what, x_key, a => la, b => lb },
+            )?,
             svg,
             &title,
         )?;
@@ -509,6 +512,11 @@ pub fn build_compare(a: &Path, b: &Path, out: &Path) -> Result<PathBuf, ReportEr
     let path = out.join("index.html");
     write_atomic(&path, html.as_bytes())?;
     Ok(path)
+}
+
+/// The caption `name` of `compare_captions.txt`.
+fn caption(name: &str, args: minijinja::Value) -> Result<String, ReportError> {
+    html::caption("compare_captions.txt", name, args)
 }
 
 /// A relative link from `out` to `target` (both folders), for the page.

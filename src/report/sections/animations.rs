@@ -3,10 +3,10 @@
 //! `output.trajectory_every`), as an SVG that plays in the page.
 
 use super::{Rendered, mirrors};
-use crate::report::ReportError;
 use crate::report::animate::{FRAME_SECONDS, SLICE_HALF, animation_svg, read_shot_frames};
 use crate::report::chart::{Figure, Placement};
 use crate::report::data::{Point, RunInfo, SweepData};
+use crate::report::{ReportError, html};
 use crate::store::write_atomic;
 
 /// The animations of the impact, in the gallery (the first also among the
@@ -48,16 +48,22 @@ pub fn render(d: &SweepData) -> Result<Rendered, ReportError> {
                     Figure {
                         file,
                         section: "The impact, animated".into(),
-                        caption: format!(
-                            "The impact, animated ({} frames of run {}, {:.1} ms apart, t = {:.1}–{:.1} ms of the shot, shown {FRAME_SECONDS} s each, looping): the slice |x − W/2| < {SLICE_HALF} m through the ball's path (W = {} m), y–z plane, beads coloured by speed |v| on a log scale (colour bar), ball in grey. Drawn from the run's trajectory.xyz. {}",
-                            frames.len(),
-                            r.run_id,
-                            dt * 1e3,
-                            frames[0].time * 1e3,
-                            frames[frames.len() - 1].time * 1e3,
-                            r.box_side(),
-                            mirrors(None)
-                        ),
+                        caption: html::caption(
+                            "animations_captions.txt",
+                            "animation",
+                            minijinja::context! {
+                                frames => frames.len(),
+                                run => &r.run_id,
+                                apart => format!("{:.1}", dt * 1e3),
+                                t0 => format!("{:.1}", frames[0].time * 1e3),
+                                t1 => format!("{:.1}", frames[frames.len() - 1].time * 1e3),
+                                frame_seconds => FRAME_SECONDS.to_string(),
+                                slice_half => SLICE_HALF.to_string(),
+                                side => r.box_side().to_string(),
+                                mirrors => mirrors(None),
+                            },
+                        )
+                        .map_err(|e| e.to_string())?,
                         has_data: true,
                         placement: Placement::Gallery,
                     },

@@ -649,7 +649,7 @@ pub fn render(d: &SweepData) -> Result<Rendered, ReportError> {
         "residual_wall",
         "Error against run time",
         Placement::Gallery,
-        "Every run's largest energy residual (kinetic + potential + elastic + dissipated − start, over the energy available to the phase: its kinetic and elastic energy at the start and the largest potential drop its bodies can reach) against its engine wall time (shortest of output.timing_repeats). The dissipation is counted from the contacts' work on the stepped trajectory, so the residual is the integrator's error alone, the paper's sign friction included. Extension.".into(),
+        caption("residual", minijinja::context! {})?,
         residual_svg(d),
         "Error against run time",
     )?;
@@ -659,7 +659,7 @@ pub fn render(d: &SweepData) -> Result<Rendered, ReportError> {
             "stability_map",
             "Stability",
             Placement::Gallery,
-            "Each run at its dt over the limit `cannonball check` predicted for its scene (the smallest over its contacts, dense-packing factor √2): what happened to it (stopped because it made energy, stopped because its state blew up, ran, escaped …), its largest overlap, and the largest energy it made (the rise of its mechanical energy above the start, over the available energy). A correct prediction puts every stopped run right of 1 and every run that ran left of it. Extension.".into(),
+            caption("stability", minijinja::context! {})?,
             stability,
             "Stability",
         )?;
@@ -697,10 +697,7 @@ pub fn render(d: &SweepData) -> Result<Rendered, ReportError> {
             &format!("wp_{i}"),
             "Work and precision",
             Placement::Embedded,
-            format!(
-                "Error of the {} against wall time and against dt, one line per scheme (mean over repetitions; wall time = the engine's, shortest of output.timing_repeats; symplectic Euler is velocity Verlet's leapfrog map in staggered variables, so its line can hide Verlet's). Extension.",
-                m.name
-            ),
+            caption("work_precision", minijinja::context! { metric => m.name })?,
             wp_svg(m).map(Some),
             "Work and precision",
         )?;
@@ -775,6 +772,11 @@ struct CheapestRow {
     scheme: &'static str,
     dt: String,
     wall: String,
+}
+
+/// The caption `name` of `numerics_captions.txt`.
+fn caption(name: &str, args: minijinja::Value) -> Result<String, ReportError> {
+    html::caption("numerics_captions.txt", name, args)
 }
 
 fn has_fraction_axis(d: &SweepData) -> bool {

@@ -10,15 +10,16 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::{Rendered, impact, mirrors};
-use crate::report::ReportError;
 use crate::report::animate::SLICE_HALF;
 use crate::report::chart::{
-    ChartOpts, DE, ErrorSeries, FONT, FigureSink, GEO, GEO_BAND, Placement, Stat, band_chart,
-    color, errorbar_chart, lin_log_chart, per_run_chart, x_desc, x_group, x_positions,
+    ChartOpts, DE, ErrorSeries, FONT, FigureSink, Placement, Stat, band_chart, color,
+    errorbar_chart, lin_log_chart, per_run_chart, x_desc, x_group, x_positions,
 };
 use crate::report::data::{Aggregates, Band, Point, SETTLE_FRACTION, SweepData, legend_value};
+use crate::report::{ReportError, html};
 use crate::scenario::params::Material;
 use crate::store::{Metric, Observable};
+use minijinja::context;
 
 /// Bed slice through the ball's path (|x − W/2| < half_width) in the y–z
 /// plane, before (left) and after (right) the shot, coloured by displacement.
@@ -158,6 +159,11 @@ fn side_view(title: &str, bed: &Path, fin: &Path, side: f64) -> Result<Option<St
     Ok(Some(s))
 }
 
+/// The caption `name` of `study_captions.txt`.
+fn caption(name: &str, args: minijinja::Value) -> Result<String, ReportError> {
+    html::caption("study_captions.txt", name, args)
+}
+
 /// Panels: the points grouped by the values of the axes after the first.
 fn panels(d: &SweepData) -> Vec<(String, Vec<&Point>)> {
     let x = x_group(d);
@@ -219,13 +225,6 @@ pub fn render(d: &SweepData, a: &Aggregates) -> Result<Rendered, ReportError> {
             .and_then(|b| b.count.iter().max().copied())
             .unwrap_or(0) as usize
     };
-    let few = |n: usize| {
-        if n < 2 {
-            " (no band: fewer than 2 repetitions)"
-        } else {
-            ""
-        }
-    };
     let x_keys = x_group(d);
     let x_key = if x_keys.is_empty() {
         "point".to_string()
@@ -265,11 +264,10 @@ pub fn render(d: &SweepData, a: &Aggregates) -> Result<Rendered, ReportError> {
             &format!("ke_p{}", p.point),
             "Per swept value",
             Placement::Gallery,
-            format!(
-                "Total kinetic energy vs time during the shot for {label} (log y): curve = {GEO} over N = {n} repetitions; band = {GEO_BAND}{}. {}",
-                few(n),
-                mirrors(Some("Figs 4–6, 10, 13"))
-            ),
+            caption(
+                "ke_point",
+                context! { label, n, mirrors => mirrors(Some("Figs 4–6, 10, 13")) },
+            )?,
             svg,
             &title,
         )?;
@@ -293,11 +291,10 @@ pub fn render(d: &SweepData, a: &Aggregates) -> Result<Rendered, ReportError> {
             &format!("speed_p{}", p.point),
             "Per swept value",
             Placement::Gallery,
-            format!(
-                "Ball speed |v| vs time during the shot for {label}, N = {n} repetitions. Left, linear as in the study: mean ± 1 sample std (ddof = 1). Right, log y, so the speed after the impact shows: {GEO}, band = {GEO_BAND}{}. {}",
-                few(n),
-                mirrors(Some("Figs 4–6, 14"))
-            ),
+            caption(
+                "speed_point",
+                context! { label, n, mirrors => mirrors(Some("Figs 4–6, 14")) },
+            )?,
             svg,
             &title,
         )?;
@@ -307,10 +304,10 @@ pub fn render(d: &SweepData, a: &Aggregates) -> Result<Rendered, ReportError> {
                 &format!("depth_p{}", p.point),
                 "Per swept value",
                 Placement::Gallery,
-                format!(
-                    "Ball depth (its lowest point below the highest bead's top) vs time for {label}, each of the N = {n} repetitions (grey), and for each fitted repetition the drag law m z̈ = m g − k z − (m/d₁) ż² of Katsuragi & Durian (2007) with its own fitted k and d₁, integrated from its first contact, its speed there and its local surface (red, dashed). Runs left out of the fit (ball near the floor, ball left the bed) have no red curve; the time axis ends at three times the longest fitted penetration. {}",
-                    mirrors(None)
-                ),
+                caption(
+                    "depth_point",
+                    context! { label, n, mirrors => mirrors(None) },
+                )?,
                 impact::depth_law_svg(d, p.point, &title, t_max),
                 &title,
             )?;
@@ -366,10 +363,10 @@ pub fn render(d: &SweepData, a: &Aggregates) -> Result<Rendered, ReportError> {
             &format!("ke_overlay_g{g}"),
             "Overlays",
             Placement::Key(0),
-            format!(
-                "Kinetic energy vs time (log y), one curve per value of {x_key}{suffix}; each curve is the {GEO} over the repetitions of its point. {}",
-                mirrors(Some("Figs 11, 15, 19"))
-            ),
+            caption(
+                "ke_overlay",
+                context! { x_key, suffix, mirrors => mirrors(Some("Figs 11, 15, 19")) },
+            )?,
             svg,
             &title,
         )?;
@@ -382,16 +379,16 @@ pub fn render(d: &SweepData, a: &Aggregates) -> Result<Rendered, ReportError> {
         };
         if ball {
             sink.emit(
-            &format!("speed_overlay_g{g}"),
-            "Overlays",
-            Placement::Key(1),
-            format!(
-                "Ball speed vs time, one curve per value of {x_key}{suffix}: left linear (arithmetic mean over the repetitions, as in the study), right log y ({GEO}), where the speeds after the impact separate. {}",
-                mirrors(Some("Figs 11, 16"))
-            ),
-            svg,
-            &title,
-        )?;
+                &format!("speed_overlay_g{g}"),
+                "Overlays",
+                Placement::Key(1),
+                caption(
+                    "speed_overlay",
+                    context! { x_key, suffix, mirrors => mirrors(Some("Figs 11, 16")) },
+                )?,
+                svg,
+                &title,
+            )?;
         }
         let title = format!("Mean ball depth (penetration below the bed surface) vs time{suffix}");
         let curves = curves_of(Observable::BallDepth);
@@ -414,16 +411,16 @@ pub fn render(d: &SweepData, a: &Aggregates) -> Result<Rendered, ReportError> {
         };
         if ball {
             sink.emit(
-            &format!("depth_overlay_g{g}"),
-            "Overlays",
-            Placement::Gallery,
-            format!(
-                "Ball depth below the bed surface vs time, one curve per value of {x_key}{suffix}: mean ± 1 sample std (ddof = 1) over the repetitions of its point. {}",
-                mirrors(None)
-            ),
-            svg,
-            &title,
-        )?;
+                &format!("depth_overlay_g{g}"),
+                "Overlays",
+                Placement::Gallery,
+                caption(
+                    "depth_overlay",
+                    context! { x_key, suffix, mirrors => mirrors(None) },
+                )?,
+                svg,
+                &title,
+            )?;
         }
 
         let (xs, xl) = x_positions(&pts, &x_keys);
@@ -436,7 +433,6 @@ pub fn render(d: &SweepData, a: &Aggregates) -> Result<Rendered, ReportError> {
                 })
                 .collect()
         };
-        let stats = "per run, then mean ± 1 sample std (ddof = 1) over the repetitions of each point (error bars)";
         // Time to stabilisation: the study's measure and the bed's.
         let title = format!("Time to stabilisation{suffix}");
         let both: Vec<ErrorSeries> = [
@@ -463,10 +459,15 @@ pub fn render(d: &SweepData, a: &Aggregates) -> Result<Rendered, ReportError> {
             &format!("sum_tstab_g{g}"),
             "Summaries against the swept parameter",
             Placement::Key(2),
-            format!(
-                "Time to stabilisation against {x_key}{suffix}, two measures: when the shot's stop rule fired (the study's \"time to stabilisation\"; it cannot come before stop.min_time, so it mostly measures the rule), and when the bed settled: the time after which the total kinetic energy stays below {SETTLE_FRACTION:.0e} of its peak in the shot (runs still above it when they stopped have no value and are left out). {stats}. {}",
-                mirrors(Some("Figs 9, 12, 20"))
-            ),
+            caption(
+                "stabilisation",
+                context! {
+                    x_key,
+                    suffix,
+                    settle_fraction => format!("{SETTLE_FRACTION:.0e}"),
+                    mirrors => mirrors(Some("Figs 9, 12, 20")),
+                },
+            )?,
             svg,
             &title,
         )?;
@@ -538,10 +539,10 @@ pub fn render(d: &SweepData, a: &Aggregates) -> Result<Rendered, ReportError> {
                 &format!("{short}_g{g}"),
                 "Summaries against the swept parameter",
                 Placement::Gallery,
-                format!(
-                    "{what} against {x_key}{suffix}: {stats}. {}",
-                    mirrors(mirror)
-                ),
+                caption(
+                    "summary",
+                    context! { what, x_key, suffix, mirrors => mirrors(mirror) },
+                )?,
                 svg,
                 &title,
             )?;
@@ -575,7 +576,7 @@ pub fn render(d: &SweepData, a: &Aggregates) -> Result<Rendered, ReportError> {
         "overlap_runs",
         "Contacts",
         Placement::Gallery,
-        "Maximum overlap ratio (overlap over bead size, as stored in series.parquet) of each run over both phases, runs in table order, coloured by point. Small values (well below 0.1) mean the contacts stayed physical. Not in the study (extension).".to_string(),
+        caption("overlaps", context! {})?,
         svg,
         title,
     )?;
@@ -605,15 +606,18 @@ pub fn render(d: &SweepData, a: &Aggregates) -> Result<Rendered, ReportError> {
             &format!("side_p{}", p.point),
             "Side views",
             Placement::Gallery,
-            format!(
-                "Slice |x − W/2| < {SLICE_HALF} m through the ball's path (W = {} m, box.side of the run), y–z plane, {} (repetition {}): beads as circles, after-impact beads coloured by displacement |r_final − r_bed| (colour bar), ball in grey-black. {}",
-                first.map_or("–".to_string(), |r| format!("{}", r.box_side())),
-                p.label(),
-                first
-                    .map(|r| r.repetition.to_string())
-                    .unwrap_or_else(|| "–".into()),
-                mirrors(None)
-            ),
+            caption(
+                "side_view",
+                context! {
+                    slice_half => SLICE_HALF.to_string(),
+                    side => first.map_or("–".to_string(), |r| format!("{}", r.box_side())),
+                    label => p.label(),
+                    repetition => first
+                        .map(|r| r.repetition.to_string())
+                        .unwrap_or_else(|| "–".into()),
+                    mirrors => mirrors(None),
+                },
+            )?,
             svg,
             &title,
         )?;
