@@ -28,6 +28,10 @@ const TEMPLATES: &[(&str, &str)] = &[
     ),
     ("repose.html", include_str!("templates/repose.html")),
     (
+        "no_trajectory.html",
+        include_str!("templates/no_trajectory.html"),
+    ),
+    (
         "study_captions.txt",
         include_str!("templates/study_captions.txt"),
     ),

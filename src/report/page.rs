@@ -196,23 +196,22 @@ pub fn render(d: &SweepData, a: &Aggregates, sections: &[Rendered]) -> Result<St
         .iter()
         .map(|p| {
             let get = |m: Metric| a.point_metrics.get(&(p.point, m.name().to_string()));
-            let cell = |m: Metric| -> String {
-                match get(m) {
-                    Some((Some(mu), s, _)) => match s {
-                        Some(s) => format!("{mu:.4} ± {s:.2}"),
-                        None => format!("{mu:.4}"),
-                    },
-                    _ => "–".into(),
-                }
+            // mean ± std, as `fmt` writes them; "–" without a mean.
+            let stat = |m: Metric, fmt: fn(f64, Option<f64>) -> String| match get(m) {
+                Some((Some(mu), s, _)) => fmt(*mu, *s),
+                _ => "–".into(),
             };
-            let sci = |m: Metric| -> String {
-                match get(m) {
-                    Some((Some(mu), s, _)) => match s {
-                        Some(s) => format!("{mu:.3e} ± {s:.1e}"),
-                        None => format!("{mu:.3e}"),
-                    },
-                    _ => "–".into(),
-                }
+            let cell = |m: Metric| {
+                stat(m, |mu, s| match s {
+                    Some(s) => format!("{mu:.4} ± {s:.2}"),
+                    None => format!("{mu:.4}"),
+                })
+            };
+            let sci = |m: Metric| {
+                stat(m, |mu, s| match s {
+                    Some(s) => format!("{mu:.3e} ± {s:.1e}"),
+                    None => format!("{mu:.3e}"),
+                })
             };
             ResultRow {
                 point: p.point,

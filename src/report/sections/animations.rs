@@ -87,7 +87,7 @@ pub fn render(d: &SweepData) -> Result<Rendered, ReportError> {
         }
     }
     let after_gallery = if figs.is_empty() {
-        NO_TRAJECTORY.to_string()
+        html::render("no_trajectory.html", minijinja::context! {})?
     } else {
         String::new()
     };
@@ -100,5 +100,3 @@ pub fn render(d: &SweepData) -> Result<Rendered, ReportError> {
 
 /// The first animation's rank among the key figures: after the study's.
 const KEY_RANK: u8 = 3;
-
-const NO_TRAJECTORY: &str = "<h2>The impact, animated</h2>\n<p>No run of this sweep recorded a trajectory. Set <code>output.trajectory_every</code> (e.g. <code>--set output.trajectory_every=0.002</code>) and the report animates, per point, the first done repetition that has <code>trajectory.xyz</code>.</p>\n";
