@@ -42,10 +42,13 @@ pub enum Placement {
     Embedded,
 }
 
+/// A figure's width and height [px] (wide figures are multiples).
 pub(super) const W: u32 = 640;
 pub(super) const H: u32 = 420;
+/// The figures' font family.
 pub(super) const FONT: &str = "sans-serif";
 
+/// Colour `i` of the figures' palette (matplotlib's tab10), cycling.
 pub(super) fn color(i: usize) -> RGBColor {
     const C: [RGBColor; 10] = [
         RGBColor(31, 119, 180),

@@ -12,7 +12,7 @@ use plotters::prelude::*;
 use super::Rendered;
 use crate::analysis::drag::{self, DragMetrics, DragStatus};
 use crate::analysis::scaling::{self, Estimate, UEHARA};
-use crate::report::chart::{DE, FONT, FigureSink, H, Placement, W};
+use crate::report::chart::{DE, FONT, FigureSink, H, Placement, W, color};
 use crate::report::data::{RunInfo, SweepData};
 use crate::report::stats::mean_sd;
 use crate::report::{ReportError, html};
@@ -195,7 +195,7 @@ pub(super) fn depth_law_svg(
                 });
             }
         }
-        let red = RGBColor(214, 39, 40);
+        let red = color(3);
         for (i, l) in laws.iter().enumerate() {
             let e = chart.draw_series(DashedLineSeries::new(
                 l.iter().copied().filter(|p| p.0 <= t_end),
@@ -261,14 +261,14 @@ fn uehara_svg(
             .y_label_formatter(&|v| format!("{:.4}", 10f64.powf(*v)))
             .label_style((FONT, 12))
             .draw()?;
-        let c = RGBColor(31, 119, 180);
+        let c = color(0);
         chart
             .draw_series(xy.iter().map(|p| Circle::new(*p, 4, c.filled())))?
             .label("runs")
             .legend(move |(x, y)| Circle::new((x + 7, y), 4, c.filled()));
         if let Some(p) = pre {
             let k = p.constant.value;
-            let red = RGBColor(214, 39, 40);
+            let red = color(3);
             chart
                 .draw_series(LineSeries::new(
                     [(x0, k.log10() + x0), (x1, k.log10() + x1)],
