@@ -3,7 +3,6 @@
 
 use super::V3;
 use super::bodies::BodyInit;
-use super::world::Model;
 
 /// Scenes with fewer beads than this step serially, and keep their beads
 /// in the order given.
@@ -15,8 +14,10 @@ pub const SERIAL_BELOW: usize = 1000;
 /// then one block of the bed, so few pairs cross between threads and little
 /// data travels between cores; and the beads touching the floor come in
 /// runs, which the wall test predicts well. Ids are kept; the order depends
-/// on the input alone, never on the thread count.
-pub fn spatial_order(beads: &mut [BodyInit], model: &Model) {
+/// on the input alone, never on the thread count. `gravity` names the
+/// vertical (the model's, when there is gravity); the cells are a bead
+/// diameter plus the list's `skin` wide.
+pub fn spatial_order(beads: &mut [BodyInit], gravity: Option<V3>, skin: f64) {
     let (mut lo, mut hi) = (V3::repeat(f64::INFINITY), V3::repeat(f64::NEG_INFINITY));
     let mut rmax = 0.0f64;
     for b in beads.iter() {
@@ -26,7 +27,7 @@ pub fn spatial_order(beads: &mut [BodyInit], model: &Model) {
     }
     let ext = hi - lo;
     // The vertical is the axis of gravity when there is gravity.
-    let up = model.gravity.map(|g| g.iamax());
+    let up = gravity.map(|g| g.iamax());
     let mut axes = [0usize, 1, 2];
     axes.sort_by(|&a, &b| {
         (Some(a) == up)
@@ -34,7 +35,7 @@ pub fn spatial_order(beads: &mut [BodyInit], model: &Model) {
             .then(ext[b].total_cmp(&ext[a]))
             .then(a.cmp(&b))
     });
-    let h = (2.0 * rmax + model.skin).max(1e-12);
+    let h = (2.0 * rmax + skin).max(1e-12);
     let cell = |p: &V3, k: usize| ((p[k] - lo[k]) / h).floor() as i64;
     beads.sort_by(|a, b| {
         cell(&a.pos, axes[0])

@@ -16,7 +16,8 @@ use super::bodies::BodyInit;
 use super::contact::{Hertz, HertzImpact, HertzShape, Normal, Oscillator};
 use super::generate::uniform;
 use super::observe::{Phase, Sample};
-use super::run::{EnergyBook, Instability, PhaseOutcome, Sink, StopReason};
+use super::outcome::{EnergyBook, Instability, PhaseOutcome, StopReason};
+use super::sink::Sink;
 use super::world::{Model, Walls, World};
 use crate::scenario::params::{Material, Normal as NormalKind, Params};
 

@@ -37,7 +37,7 @@ use super::V3;
 use super::bodies::{Bodies, BodyInit};
 use super::kernels::HELD_FORCE;
 use super::observe::Phase;
-use super::run::{EnergyBook, PhaseOutcome, PreparedBed};
+use super::outcome::{EnergyBook, PhaseOutcome, PreparedBed};
 use super::study::stop::StudyStop;
 use super::world::{Counters, Model, World};
 use crate::scenario::params::Material;

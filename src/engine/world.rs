@@ -388,7 +388,7 @@ impl World {
             .cloned()
             .collect();
         if beads.len() >= SERIAL_BELOW {
-            spatial_order(&mut beads, &model);
+            spatial_order(&mut beads, model.gravity, model.skin);
         }
         let large: Vec<BodyInit> = bodies
             .iter()

@@ -44,7 +44,7 @@ pub use run::{
 pub use slurm::Slurm;
 pub use status::{SweepStatus, active_slurm_tasks, status};
 pub use submit::{Allow, Checked, JobTable, SlurmRequest, Submission, SweepRequest, submit};
-pub use summarise::{RunEnd, SweepSummary, finish, read_meta, summarise};
+pub use summarise::{RunEnd, SweepSummary, finish, summarise};
 pub use task::{run_unit, task_threads};
 
 use std::path::Path;

@@ -19,7 +19,6 @@ use crate::store::{self, Status, StoreError};
 
 use super::ExecError;
 use super::bed_cache;
-use super::summarise::{now_f64, read_meta};
 
 /// Version of `job.json`.
 pub const JOB_FORMAT: u32 = 1;
@@ -332,7 +331,7 @@ pub fn prepare(plan: &Plan, root: &Path, opts: &PrepareOpts) -> Result<Job, Exec
         name: plan.name.clone(),
         host: store::host().to_string(),
         pid: std::process::id(),
-        created_unix: now_f64(),
+        created_unix: store::now_f64(),
         executor: opts.executor,
         threads: opts.threads,
         total: 0,
@@ -357,12 +356,12 @@ pub fn prepare(plan: &Plan, root: &Path, opts: &PrepareOpts) -> Result<Job, Exec
             // dry run, which stores nothing, as the sweep will store it.
             job.stored.push(StoredRun {
                 run_id: r.run_id.clone(),
-                status: read_meta(&d).map_or(Status::Refused, |m| m.status),
+                status: store::stored_meta(&d).map_or(Status::Refused, |m| m.status),
             });
             continue;
         }
         if d.exists() {
-            match read_meta(&d) {
+            match store::stored_meta(&d) {
                 // A run refused earlier runs once the preflight lets it
                 // (the caller names the ones it refuses now: above).
                 Some(m)

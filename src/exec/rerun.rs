@@ -9,7 +9,6 @@ use crate::store::{self, Status, StoreError};
 
 use super::ExecError;
 use super::run::bed_from_file;
-use super::summarise::read_meta;
 
 /// The outcome of `cannonball rerun`.
 #[derive(Debug, Clone)]
@@ -30,7 +29,7 @@ pub fn rerun(dir: &Path) -> Result<Rerun, ExecError> {
         std::fs::read_to_string(&cfg).map_err(|e| ExecError::Store(store::io_err(&cfg)(e)))?;
     let p: Params = toml::from_str(&text)
         .map_err(|e| ExecError::Store(StoreError::Other(format!("{}: {e}", cfg.display()))))?;
-    let stored = read_meta(dir);
+    let stored = crate::store::stored_meta(dir);
     let mut sink = engine::run::Collect::default();
     let bed = bed_from_file(&p)?;
     let (status, samples, has_ball) = match engine::simulate(&p, bed, &mut sink) {

@@ -10,7 +10,6 @@ use crate::store::{self, Status};
 
 use super::prepare::Job;
 use super::slurm::{QueueEntry, SlurmRecord, Submitted, queue};
-use super::summarise::read_meta;
 use super::{ExecError, bed_cache};
 
 /// A run with a partial folder: being written, or left by a writer of this
@@ -116,7 +115,7 @@ pub fn status(dir: &Path) -> Result<SweepStatus, ExecError> {
             continue;
         }
         st.total += 1;
-        if let Some(m) = read_meta(&runs.join(&r.run_id)) {
+        if let Some(m) = crate::store::stored_meta(&runs.join(&r.run_id)) {
             *st.counts.entry(m.status.name().into()).or_default() += 1;
             if m.status == Status::Done {
                 st.done.push(r.run_id.clone());

@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use std::io::Write as _;
 use std::path::Path;
 
-use crate::store::{self, Meta, Status};
+use crate::store::{self, Status};
 
 use super::prepare::Job;
 use super::{ExecError, Executed, bed_cache};
@@ -81,11 +81,6 @@ impl SweepSummary {
     }
 }
 
-/// A run's `meta.json`, when readable.
-pub fn read_meta(dir: &Path) -> Option<Meta> {
-    store::schema::read_meta(dir).ok()
-}
-
 /// The summary of `job` from the store, with the errors its executor met.
 pub fn summarise(job: &Job, done: &Executed) -> SweepSummary {
     let runs = job.runs_dir();
@@ -103,13 +98,13 @@ pub fn summarise(job: &Job, done: &Executed) -> SweepSummary {
     };
     for r in &job.stored {
         // A meta.json gone since the job was prepared counts as it was then.
-        match read_meta(&runs.join(&r.run_id)) {
+        match store::stored_meta(&runs.join(&r.run_id)) {
             Some(m) => count(&mut s, &r.run_id, m.status, &m.detail),
             None => count(&mut s, &r.run_id, r.status, "meta.json no longer readable"),
         }
     }
     for r in &job.shots {
-        if let Some(m) = read_meta(&runs.join(&r.run_id)) {
+        if let Some(m) = store::stored_meta(&runs.join(&r.run_id)) {
             count(&mut s, &r.run_id, m.status, &m.detail);
             s.ran += 1;
             s.run_wall_time_s += m.wall_time_s;
@@ -148,7 +143,7 @@ pub fn log_line(dir: &Path, line: &str) {
 /// sweep's wall time into `sweep.json`, a closing line in `sweep.log`.
 pub fn finish(job: &Job, done: &Executed) -> Result<SweepSummary, ExecError> {
     let mut s = summarise(job, done);
-    s.wall_time_s = (now_f64() - job.created_unix).max(0.0);
+    s.wall_time_s = (store::now_f64() - job.created_unix).max(0.0);
     if let Ok(mut rec) = store::schema::read_sweep(&job.dir) {
         rec.wall_time_s = Some(s.wall_time_s);
         store::write_atomic(&job.dir.join("sweep.json"), rec.to_json().as_bytes())?;
@@ -169,10 +164,4 @@ pub fn finish(job: &Job, done: &Executed) -> Result<SweepSummary, ExecError> {
         ),
     );
     Ok(s)
-}
-
-pub(super) fn now_f64() -> f64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0.0, |d| d.as_secs_f64())
 }

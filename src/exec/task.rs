@@ -11,7 +11,7 @@ use crate::store;
 
 use super::prepare::{Job, Unit};
 use super::run::{BedOrigin, BedSource, run_to_dir, run_to_dir_with};
-use super::summarise::{log_line, read_meta};
+use super::summarise::log_line;
 use super::{ExecError, bed_cache, local::run_line};
 
 /// Threads of a task's engine: `--threads`, else `SLURM_CPUS_PER_TASK`,
@@ -106,7 +106,7 @@ pub fn run_unit(job: &Job, i: usize, say: &mut dyn FnMut(&str)) -> Result<(), Ex
                 job.id, r.run_id, r.point, r.repetition
             ));
             let dest = job.runs_dir().join(&r.run_id);
-            if let Some(m) = read_meta(&dest) {
+            if let Some(m) = crate::store::stored_meta(&dest) {
                 say(&format!(
                     "run {} is stored already (status {}): nothing to do",
                     r.run_id,

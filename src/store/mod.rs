@@ -420,6 +420,18 @@ fn unique() -> u64 {
 }
 
 /// Seconds since the epoch.
+/// A run's `meta.json`, when readable.
+pub fn stored_meta(dir: &Path) -> Option<Meta> {
+    schema::read_meta(dir).ok()
+}
+
+/// The clock, in seconds since the Unix epoch.
+pub fn now_f64() -> f64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64())
+}
+
 pub fn now_unix() -> u64 {
     std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)

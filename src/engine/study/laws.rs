@@ -42,17 +42,22 @@ mod tests {
     use crate::engine::V3;
     use crate::engine::contact::{Oscillator, PaperTangential, contact};
 
-    /// A body pressed into a wall at ξ, moving at v_n along the inward
-    /// normal: the study's force is k_n ξ + γ v_n, SPEC §2's k_n ξ − γ v_n.
-    #[test]
-    fn the_dashpot_sign_is_flipped() {
-        let c = PairCoef {
+    /// The paper's bead–wall coefficients.
+    fn paper_wall() -> PairCoef {
+        PairCoef {
             kn: 2e6,
             kt: 4e6,
             gamma: 200.0,
             mu: 0.5,
             mu_r: 0.0,
-        };
+        }
+    }
+
+    /// A body pressed into a wall at ξ, moving at v_n along the inward
+    /// normal: the study's force is k_n ξ + γ v_n, SPEC §2's k_n ξ − γ v_n.
+    #[test]
+    fn the_dashpot_sign_is_flipped() {
+        let c = paper_wall();
         let n = V3::z();
         let (xi, vn) = (1e-4, -0.5);
         let vc = n * vn;
@@ -73,13 +78,7 @@ mod tests {
     #[test]
     fn the_wall_law_is_the_spec_law_with_the_damping_sign() {
         use crate::engine::contact::Hooke;
-        let c = PairCoef {
-            kn: 2e6,
-            kt: 4e6,
-            gamma: 200.0,
-            mu: 0.5,
-            mu_r: 0.0,
-        };
+        let c = paper_wall();
         let signed = PairCoef {
             gamma: StudyWall::DAMPING_SIGN * c.gamma,
             ..c
