@@ -529,7 +529,18 @@ fn every_figure_exists_and_is_well_formed_svg() {
     assert!(html.contains("ddof = 1"));
     // No drag fit stored (these metas have none): no drag columns.
     assert!(!html.contains("drag k [N/m]"));
-    assert!(html.contains("Figs 4–6"));
+    // A sweep of bead γ mirrors the study's γ figures, and those only:
+    // per value Figs 4 and 6, overlays Figs 7 (energy) and 8 (speed), the
+    // time to stabilisation Fig 9.
+    for fig in ["Figs 4, 6.", "Fig 7.", "Fig 8.", "Fig 9."] {
+        assert!(
+            html.contains(&format!("Mirrors the study's {fig}")),
+            "{fig}"
+        );
+    }
+    for other in ["Fig 11", "Fig 15", "Fig 19", "Fig 10", "Fig 13"] {
+        assert!(!html.contains(other), "a γ sweep names {other}");
+    }
     assert!(
         html.contains("bead.gamma = 125"),
         "legend/table name the swept value"

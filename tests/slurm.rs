@@ -273,7 +273,7 @@ fn a_slurm_sweep_is_bit_identical_to_local_and_reports_itself() {
     assert_eq!(rec.job_ids().len(), 3, "{rec:?}");
     // What Slurm holds: the shots wait for the beds, the report for the shots.
     let dep = |what: &str| {
-        let id = rec.scripts.iter().find(|s| s.what == what).unwrap();
+        let id = rec.scripts.iter().find(|s| s.what.name() == what).unwrap();
         let o = Command::new("squeue")
             .args(["-h", "-o", "%E", "-j", id.job_id.as_ref().unwrap()])
             .output()
@@ -283,7 +283,7 @@ fn a_slurm_sweep_is_bit_identical_to_local_and_reports_itself() {
     let id_of = |what: &str| {
         rec.scripts
             .iter()
-            .find(|s| s.what == what)
+            .find(|s| s.what.name() == what)
             .unwrap()
             .job_id
             .clone()
@@ -444,7 +444,11 @@ fn a_task_killed_mid_run_and_requeued_leaves_no_half_run_and_finishes() {
         .unwrap_or_else(|| panic!("{st}"));
     assert_eq!(w["stale"], true, "{st}");
     // Requeue that array task (and lift the requeue hold).
-    let shots = rec.scripts.iter().find(|s| s.what == "shots").unwrap();
+    let shots = rec
+        .scripts
+        .iter()
+        .find(|s| s.what.name() == "shots")
+        .unwrap();
     let unit = job.beds.len()
         + job
             .shots
@@ -682,7 +686,11 @@ fn a_task_signalled_before_its_time_limit_checkpoints_requeues_itself_and_contin
     assert!(script.contains("#SBATCH --requeue"), "{script}");
     let first = wait_shot_checkpoint(&dir.join("runs"));
     // What Slurm sends two minutes before the time limit (--signal=B:USR1).
-    let shots = rec.scripts.iter().find(|s| s.what == "shots").unwrap();
+    let shots = rec
+        .scripts
+        .iter()
+        .find(|s| s.what.name() == "shots")
+        .unwrap();
     let task = format!("{}_0", shots.job_id.as_ref().unwrap());
     let ok = Command::new("scancel")
         .args(["--signal=USR1", "--batch", &task])

@@ -10,42 +10,13 @@
 //! Bounded work: a bed that cannot be placed below `bed.max_height` is an error.
 
 use rand_chacha::ChaCha8Rng;
-use rand_chacha::rand_core::{RngCore, SeedableRng};
+use rand_chacha::rand_core::SeedableRng;
 
 use super::V3;
 use super::bodies::BodyInit;
 use crate::scenario::params::{BedGenerator, Material, Params};
 
-/// Uniform in [0, 1) from 53 random bits.
-pub fn uniform(rng: &mut impl RngCore) -> f64 {
-    (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-}
-
-/// Why a bed could not be made.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum BedError {
-    #[error(
-        "bed.d_hi = {d_hi} m does not fit in a box of side {side} m: beads must be smaller than the box"
-    )]
-    TooWide { d_hi: f64, side: f64 },
-    #[error(
-        "{count} beads of diameter [{d_lo}, {d_hi}] m need about {need:.3} m of height at random packing, \
-         more than bed.max_height = {max_height} m"
-    )]
-    TooTall {
-        count: usize,
-        d_lo: f64,
-        d_hi: f64,
-        need: f64,
-        max_height: f64,
-    },
-    #[error("placed only {placed} of {count} beads below bed.max_height = {max_height} m")]
-    Incomplete {
-        placed: usize,
-        count: usize,
-        max_height: f64,
-    },
-}
+pub use super::draw::{BedError, uniform};
 
 /// Volume fraction of the fail-fast check, per generator: above what the
 /// generator packs (so the check refuses only beds that cannot fit), below

@@ -591,6 +591,17 @@ macro_rules! region_body {
 }
 
 impl World {
+    /// Flag the pairs whose shear spring holds anything (any bit set, a
+    /// signed zero too: the pair pass writes it back to +0 when apart, as
+    /// it always did), e.g. carried over a list build.
+    pub(super) fn mark_held_shear(&mut self) {
+        for (t, s) in self.touch.iter_mut().zip(&self.shear) {
+            if (s.x.to_bits() | s.y.to_bits() | s.z.to_bits()) != 0 {
+                *t |= HELD_SHEAR;
+            }
+        }
+    }
+
     /// The parallel part of a step (SPEC §2–3): bead–bead pair forces (one
     /// slot per listed pair) and large body–bead forces (one slot per
     /// candidate); then per bead, gather the slots in a fixed order, add walls

@@ -5,14 +5,18 @@
 
 pub mod bodies;
 pub mod contact;
+mod draw;
 pub mod generate;
 pub mod integrate;
 mod kernels;
 mod large;
+pub mod model;
+pub mod needs;
 pub mod neighbor;
 pub mod observe;
 pub mod order;
 pub mod outcome;
+pub mod phase;
 pub mod preflight;
 pub mod probe;
 pub mod run;

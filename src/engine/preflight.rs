@@ -18,7 +18,7 @@ use super::bodies::BodyInit;
 use super::contact::{HertzImpact, Oscillator, PairCoef, hertz_restitution};
 use super::generate::needed_height;
 use super::integrate;
-use super::world::Model;
+use super::model::Model;
 use crate::scenario::params::{Material, MaterialSpec, Normal, Params, Profile, Scheme};
 
 /// The dense-packing factor on ω0 (and ζ).

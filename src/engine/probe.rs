@@ -13,11 +13,13 @@ use serde::{Deserialize, Serialize};
 
 use super::V3;
 use super::bodies::BodyInit;
-use super::contact::{Hertz, HertzImpact, HertzShape, Normal, Oscillator};
-use super::generate::uniform;
-use super::observe::{Phase, Sample};
-use super::outcome::{EnergyBook, Instability, PhaseOutcome, StopReason};
+use super::contact::{Hertz, HertzImpact, HertzShape, Normal, Oscillator, PairCoef};
+use super::draw::uniform;
+use super::observe::Phase;
+use super::outcome::{PhaseOutcome, StopReason};
+use super::phase::{StopRule, Verdict, run_phase};
 use super::sink::Sink;
+use super::study::stop::StudyStop;
 use super::world::{Model, Walls, World};
 use crate::scenario::params::{Material, Normal as NormalKind, Params};
 
@@ -85,6 +87,129 @@ pub fn collision_model(p: &Params) -> Model {
     m
 }
 
+/// The probe's watch on the two beads, every step: the contact's start
+/// and end (the gap interpolated linearly between steps), the end of the
+/// force when clamped, and the largest overlap. It ends the phase when the
+/// beads part, on that step (sampled); `stop.max_time` otherwise. The
+/// runtime guards do not judge it: it measures the integration's error
+/// wherever the step takes it.
+struct CollisionWatch {
+    c: PairCoef,
+    hc: PairCoef,
+    hertz: bool,
+    clamp: bool,
+    dt: f64,
+    max_time: f64,
+    g_prev: f64,
+    f_prev: f64,
+    t_start: Option<f64>,
+    t_force_end: Option<f64>,
+    t_end: Option<f64>,
+    /// Overlaps of the last three steps, for the parabola at the peak.
+    last3: [f64; 3],
+    peak: (f64, bool),
+    max_step: Option<f64>,
+    vn_after: f64,
+}
+
+impl CollisionWatch {
+    /// Gap between the surfaces, normal speed (positive apart) and the
+    /// normal force of the current state.
+    fn state(&self, w: &World) -> (f64, f64, f64) {
+        let b = &w.beads;
+        let d = b.x[1] - b.x[0];
+        let r = d.norm();
+        let n = d / r;
+        let gap = r - b.radius[0] - b.radius[1];
+        let vn = (b.v[1] - b.v[0]).dot(&n);
+        // The normal force on bead 1 (n from bead 0 to 1): k_n ξ − γ v_n,
+        // or Hertz's K ξ^{3/2} − G ξ^{1/4} v_n.
+        let force = if self.hertz {
+            let xi = (-gap).max(0.0);
+            Hertz::elastic(&self.hc, xi) - Hertz::damping(&self.hc, xi, vn)
+        } else {
+            self.c.kn * (-gap) - self.c.gamma * vn
+        };
+        (gap, vn, force)
+    }
+}
+
+impl StopRule for CollisionWatch {
+    fn max_time(&self) -> f64 {
+        self.max_time
+    }
+    fn window_steps(&self) -> u64 {
+        u64::MAX
+    }
+    fn guarded(&self) -> bool {
+        false
+    }
+    fn checkpointed(&self) -> bool {
+        false
+    }
+    fn cursor(&self) -> (f64, Option<StudyStop>) {
+        (f64::NAN, None)
+    }
+    fn first(&mut self, w: &World, _ke: f64) {
+        let (g, _, f) = self.state(w);
+        (self.g_prev, self.f_prev) = (g, f);
+    }
+    fn watch(&mut self, w: &World) -> bool {
+        let (dt, t) = (self.dt, w.time);
+        let (g, vn, f) = self.state(w);
+        let (g_prev, f_prev) = (self.g_prev, self.f_prev);
+        let frac = |a: f64, b: f64| a / (a - b);
+        if self.t_start.is_none() && g_prev > 0.0 && g <= 0.0 {
+            self.t_start = Some(t - dt + dt * frac(g_prev, g));
+        }
+        if self.t_start.is_some() && self.t_end.is_none() {
+            let l = &mut self.last3;
+            *l = [l[1], l[2], -g];
+            if g < 0.0 {
+                self.max_step = Some(self.max_step.map_or(-g, |m: f64| m.max(-g)));
+            }
+            // The overlap peaked one step ago: fit a parabola.
+            if !self.peak.1 && l[0] < l[1] && l[1] >= l[2] && l[0] > 0.0 {
+                let (a, b0, cc) = (l[0], l[1], l[2]);
+                let den = a - 2.0 * b0 + cc;
+                self.peak = (
+                    if den != 0.0 {
+                        b0 - (a - cc) * (a - cc) / (8.0 * den)
+                    } else {
+                        b0
+                    },
+                    true,
+                );
+            }
+            if self.clamp && self.t_force_end.is_none() && g < 0.0 && f_prev > 0.0 && f <= 0.0 {
+                self.t_force_end = Some(t - dt + dt * frac(f_prev, f));
+            }
+            if g_prev <= 0.0 && g > 0.0 {
+                self.t_end = Some(t - dt + dt * frac(g_prev, g));
+                self.vn_after = vn;
+            }
+        }
+        (self.g_prev, self.f_prev) = (g, f);
+        self.t_end.is_some()
+    }
+    fn every_step(&mut self, _w: &World) -> Option<Verdict> {
+        self.t_end.map(|te| {
+            (
+                StopReason::Settled,
+                format!("the collision ended at t = {te:.6e} s"),
+            )
+        })
+    }
+    fn window(&mut self, _w: &World, _ke: f64, at_end: bool) -> Option<Verdict> {
+        at_end.then(|| {
+            (
+                StopReason::TimeLimit,
+                format!("reached {} s", self.max_time),
+            )
+        })
+    }
+}
+
 /// Run the collision probe: step until the beads have separated (or
 /// `stop.max_time`), emitting samples every `output.sample_every`.
 pub fn collision(p: &Params, sink: &mut dyn Sink) -> (PhaseOutcome, CollisionMetrics, World) {
@@ -118,122 +243,41 @@ pub fn collision(p: &Params, sink: &mut dyn Sink) -> (PhaseOutcome, CollisionMet
         };
         (t, e, super::preflight::max_overlap(&o, p.probe.speed))
     };
-    let sample_every = ((p.output.sample_every / dt).round() as u64).max(1);
-    let max_steps = (p.stop.max_time / dt).round() as u64;
-    let (mut book, first) = EnergyBook::open(&w, None);
-    sink.sample(&Sample {
-        phase: Phase::Shot,
-        obs: first,
-    });
-    // Gap between the surfaces, normal speed (positive apart) and the
-    // normal force of the current state.
-    let state = |w: &World| {
-        let b = &w.beads;
-        let d = b.x[1] - b.x[0];
-        let r = d.norm();
-        let n = d / r;
-        let gap = r - b.radius[0] - b.radius[1];
-        let vn = (b.v[1] - b.v[0]).dot(&n);
-        // The normal force on bead 1 (n from bead 0 to 1): k_n ξ − γ v_n,
-        // or Hertz's K ξ^{3/2} − G ξ^{1/4} v_n.
-        let force = if hertz {
-            let xi = (-gap).max(0.0);
-            Hertz::elastic(&hc, xi) - Hertz::damping(&hc, xi, vn)
-        } else {
-            c.kn * (-gap) - c.gamma * vn
-        };
-        (gap, vn, force)
+    let mut watch = CollisionWatch {
+        c,
+        hc,
+        hertz,
+        clamp,
+        dt,
+        max_time: p.stop.max_time,
+        g_prev: f64::NAN,
+        f_prev: f64::NAN,
+        t_start: None,
+        t_force_end: None,
+        t_end: None,
+        last3: [f64::NEG_INFINITY; 3],
+        peak: (0.0, false),
+        max_step: None,
+        vn_after: 0.0,
     };
-    let (mut g_prev, _, mut f_prev) = state(&w);
-    let mut t_start = None;
-    let mut t_force_end = None;
-    let mut t_end = None;
-    // Overlaps of the last three steps, for the parabola at the peak.
-    let mut last3 = [f64::NEG_INFINITY; 3];
-    let mut peak = (0.0f64, false);
-    let mut max_step = None::<f64>;
-    let mut vn_after = 0.0;
-    let mut reason = (
-        StopReason::TimeLimit,
-        format!("reached {} s", p.stop.max_time),
-    );
-    while w.counters.steps < max_steps {
-        w.step();
-        let s = w.counters.steps;
-        let t = w.time;
-        let (g, vn, f) = state(&w);
-        let frac = |a: f64, b: f64| a / (a - b);
-        if t_start.is_none() && g_prev > 0.0 && g <= 0.0 {
-            t_start = Some(t - dt + dt * frac(g_prev, g));
-        }
-        if t_start.is_some() && t_end.is_none() {
-            last3 = [last3[1], last3[2], -g];
-            if g < 0.0 {
-                max_step = Some(max_step.map_or(-g, |m: f64| m.max(-g)));
-            }
-            // The overlap peaked one step ago: fit a parabola.
-            if !peak.1 && last3[0] < last3[1] && last3[1] >= last3[2] && last3[0] > 0.0 {
-                let (a, b0, cc) = (last3[0], last3[1], last3[2]);
-                let den = a - 2.0 * b0 + cc;
-                peak = (
-                    if den != 0.0 {
-                        b0 - (a - cc) * (a - cc) / (8.0 * den)
-                    } else {
-                        b0
-                    },
-                    true,
-                );
-            }
-            if clamp && t_force_end.is_none() && g < 0.0 && f_prev > 0.0 && f <= 0.0 {
-                t_force_end = Some(t - dt + dt * frac(f_prev, f));
-            }
-            if g_prev <= 0.0 && g > 0.0 {
-                t_end = Some(t - dt + dt * frac(g_prev, g));
-                vn_after = vn;
-            }
-        }
-        if s.is_multiple_of(sample_every) || t_end.is_some() {
-            let (ob, _) = book.read(&w, None);
-            if !ob.kinetic_energy.is_finite() {
-                reason = (StopReason::Unstable, "non-finite kinetic energy".into());
-                break;
-            }
-            sink.sample(&Sample {
-                phase: Phase::Shot,
-                obs: ob,
-            });
-        }
-        if let Some(te) = t_end {
-            reason = (
-                StopReason::Settled,
-                format!("the collision ended at t = {te:.6e} s"),
-            );
-            break;
-        }
-        g_prev = g;
-        f_prev = f;
-    }
-    let end = if clamp { t_force_end } else { t_end };
+    let out = run_phase(&mut w, p, Phase::Shot, &mut watch, None, sink, None, None);
+    let cw = &watch;
+    let end = if clamp { cw.t_force_end } else { cw.t_end };
     let metrics = CollisionMetrics {
         offset: u,
         dt,
         speed: p.probe.speed,
         clamped: clamp,
-        restitution: t_end.map(|_| (vn_after / p.probe.speed).abs()),
+        restitution: cw.t_end.map(|_| (cw.vn_after / p.probe.speed).abs()),
         restitution_exact: e_exact,
-        contact_time: t_start.zip(end).map(|(s, e)| e - s),
+        contact_time: cw.t_start.zip(end).map(|(s, e)| e - s),
         contact_time_exact: tc_exact,
-        max_overlap: if peak.1 { Some(peak.0) } else { max_step },
+        max_overlap: if cw.peak.1 {
+            Some(cw.peak.0)
+        } else {
+            cw.max_step
+        },
         max_overlap_exact: ov_exact,
-    };
-    let out = PhaseOutcome {
-        phase: Phase::Shot,
-        reason: reason.0,
-        time: w.time,
-        steps: w.counters.steps,
-        cause: (reason.0 == StopReason::Unstable).then_some(Instability::NonFinite),
-        detail: reason.1,
-        energy: book.summary,
     };
     (out, metrics, w)
 }

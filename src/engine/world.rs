@@ -14,241 +14,23 @@
 use std::time::Instant;
 
 use super::V3;
-use super::bodies::{Bodies, BodyInit, Layout};
+use super::bodies::{Bodies, BodyInit};
 use super::contact::{
     Cdt, CoulombTangential, Hertz, Hooke, MindlinTangential, NoTangential, Normal, PairCoef,
-    PaperTangential, Rolled, Tangential, hertz_pair, mindlin_energy,
+    PaperTangential, Rolled, Tangential, mindlin_energy,
 };
 use super::integrate::{Beeman, Gear, Scheme, SymplecticEuler, Verlet};
+pub use super::model::{Model, simd_available};
+pub use super::needs::Needs;
 use super::neighbor::VerletList;
 use super::observe::{BallObs, Obs};
 use super::order::{SERIAL_BELOW, spatial_order};
 use super::schedule::Schedule;
 pub use super::walls::Walls;
 use crate::scenario::params::{
-    Material, Normal as NormalKind, Params, Profile, Rolling as RollingKind, Scheme as SchemeKind,
+    Material, Normal as NormalKind, Profile, Rolling as RollingKind, Scheme as SchemeKind,
     Tangential as TangentialKind,
 };
-
-/// The sub-models and constants of a scene, resolved once.
-#[derive(Debug, Clone, Copy)]
-pub struct Model {
-    /// The default model, or the study's code (`super::study`): chosen
-    /// here once, it picks the step that `dispatch` runs.
-    pub profile: Profile,
-    pub normal: NormalKind,
-    pub tangential: TangentialKind,
-    /// The rolling law (validated: with Mindlin's spring only).
-    pub rolling: RollingKind,
-    pub clamp: bool,
-    /// Some pair the scene can have has γ ≠ 0 (otherwise the damping term
-    /// is compiled out).
-    pub damped: bool,
-    pub scheme: SchemeKind,
-    pub dt: f64,
-    pub gravity: Option<V3>,
-    pub walls: Walls,
-    pub skin: f64,
-    /// Use the AVX2 builds of the hot passes (detected at run time; results
-    /// are bit-identical either way).
-    pub simd: bool,
-    pub bead_bead: PairCoef,
-    pub bead_wall: PairCoef,
-    /// Ball–bead coefficients: those of the pair (under `study-code`, of
-    /// the force on the bead: the bead's own; the ball's side is in `study`).
-    pub ball_bead: PairCoef,
-    pub ball_wall: PairCoef,
-    /// The study's own coefficients (`study-code` only).
-    pub study: Option<super::study::StudyCoef>,
-}
-
-impl Model {
-    /// The study's own coefficients; only the study's kernels ask, and they
-    /// run only under `study-code`.
-    pub fn study_coef(&self) -> super::study::StudyCoef {
-        self.study
-            .expect("the study's kernels run on a study-code model")
-    }
-
-    pub fn from_params(p: &Params) -> Self {
-        let g = V3::from(p.gravity.vector);
-        let pairs = [
-            p.bead.pair(),
-            p.wall.pair(),
-            p.ball.bead_pair(),
-            p.ball.wall_pair(),
-        ];
-        // The pairs the scene can have: a pair that cannot occur does not
-        // switch the dashpot on.
-        let walls_any = p.container.walls || p.container.floor;
-        let ball = p.ball.enabled || p.bodies.iter().any(|b| b.material == Material::Ball);
-        let mut coef: [PairCoef; 4] = pairs.map(Into::into);
-        if p.contact.normal == NormalKind::Hertz {
-            // Each pair from its two materials (validated: every body the
-            // scene has names one; a pair that cannot occur takes the
-            // bed's, unused).
-            let of = |name: &Option<String>| {
-                name.as_ref()
-                    .or(p.bed.material.as_ref())
-                    .and_then(|n| p.materials.get(n))
-                    .copied()
-                    .unwrap_or(crate::scenario::params::MaterialSpec {
-                        youngs_modulus: 1.0,
-                        poisson_ratio: 0.0,
-                        restitution: 1.0,
-                        friction: 0.0,
-                        rolling_friction: 0.0,
-                        density: None,
-                    })
-            };
-            let (bed, wall, lb) = (
-                of(&p.bed.material),
-                of(&p.container.material),
-                of(&p.ball.material),
-            );
-            let clamp = p.contact.clamp;
-            coef = [
-                hertz_pair(&bed, &bed, clamp),
-                hertz_pair(&bed, &wall, clamp),
-                hertz_pair(&lb, &bed, clamp),
-                hertz_pair(&lb, &wall, clamp),
-            ];
-        }
-        let (ball_bead, study) = match p.profile {
-            Profile::Default => (coef[2], None),
-            Profile::StudyCode => {
-                let (bead, ball) = super::study::ball_bead_sides(p);
-                (bead, Some(super::study::StudyCoef { ball_own: ball }))
-            }
-        };
-        Model {
-            profile: p.profile,
-            normal: p.contact.normal,
-            tangential: p.contact.tangential,
-            rolling: p.contact.rolling,
-            clamp: p.contact.clamp,
-            damped: coef
-                .iter()
-                .zip([true, walls_any, ball, ball && walls_any])
-                .any(|(c, present)| present && c.gamma != 0.0),
-            scheme: p.integrator.scheme,
-            dt: p.integrator.dt,
-            gravity: (g != V3::zeros()).then_some(g),
-            // The shot's walls: the side walls are gone when released.
-            walls: Walls::new(
-                (p.container.walls && !p.container.release).then_some(p.container.side),
-                p.container.floor,
-            ),
-            skin: p.neighbor.skin,
-            simd: simd_available(),
-            bead_bead: coef[0],
-            bead_wall: coef[1],
-            ball_bead,
-            study,
-            ball_wall: coef[3],
-        }
-    }
-
-    /// The model of the settle phase: the scene's, with the settle's own
-    /// scheme and time step when `settle.scheme` / `settle.dt` are set.
-    pub fn for_settle(p: &Params) -> Self {
-        let mut m = Model::from_params(p);
-        m.scheme = p.settle.scheme.unwrap_or(m.scheme);
-        m.dt = p.settle.dt.unwrap_or(m.dt);
-        if p.container.release {
-            m.walls = Walls::new(Some(p.container.side), p.container.floor);
-        }
-        m
-    }
-
-    /// What the chosen sub-models need stored.
-    pub fn needs(&self) -> Needs {
-        let walls = self.walls.any();
-        if self.profile == Profile::StudyCode {
-            return Needs {
-                walls,
-                ..super::study::NEEDS
-            };
-        }
-        macro_rules! of_s {
-            ($t:ty) => {
-                match self.scheme {
-                    SchemeKind::Beeman => Needs::of::<$t, Beeman>(self.damped, walls),
-                    SchemeKind::Verlet => Needs::of::<$t, Verlet>(self.damped, walls),
-                    SchemeKind::Euler => Needs::of::<$t, SymplecticEuler>(self.damped, walls),
-                    SchemeKind::Gear => Needs::of::<$t, Gear>(self.damped, walls),
-                }
-            };
-        }
-        match self.tangential {
-            TangentialKind::Paper => of_s!(PaperTangential),
-            TangentialKind::None => of_s!(NoTangential),
-            TangentialKind::Coulomb => of_s!(CoulombTangential),
-            TangentialKind::Mindlin => match self.rolling {
-                RollingKind::None => of_s!(MindlinTangential),
-                RollingKind::Cdt => of_s!(Rolled<MindlinTangential, Cdt>),
-            },
-        }
-    }
-
-    pub fn rotation(&self) -> bool {
-        self.needs().rotation
-    }
-}
-
-/// What the chosen sub-models declare they need, read from their traits
-/// (the same constants the kernels test before touching a buffer).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Needs {
-    /// Per-contact tangential history (`Tangential::HISTORY`).
-    pub history: bool,
-    /// Angular velocities and torques (`Tangential::ROTATION`).
-    pub rotation: bool,
-    /// Some contact dissipates (a dashpot, or `Tangential::DISSIPATES`):
-    /// the energy book counts the contacts' work.
-    pub dissipation: bool,
-    /// Some pair has a dashpot: its count of its own.
-    pub damped: bool,
-    /// The scene has walls (their work is counted apart when dissipating).
-    pub walls: bool,
-    /// Integrator history per body (`Scheme::HIST`, `Scheme::SPIN_HIST`).
-    pub hist: usize,
-    pub spin_hist: usize,
-    /// The scheme overwrites the position the work needs before the work
-    /// is counted: keep the last step's displacement (the study's scheme).
-    pub last_step: bool,
-    /// The beads' contact work is summed telescoped, ½ F(t)·(x(t+dt) −
-    /// x(t−dt)) per step, and its open end taken off where it is read
-    /// (schemes that do not correct positions; see the gather pass).
-    pub telescoped: bool,
-}
-
-impl Needs {
-    pub fn of<T: Tangential, S: Scheme>(damped: bool, walls: bool) -> Self {
-        Needs {
-            history: T::HISTORY,
-            rotation: T::ROTATION,
-            dissipation: damped || T::DISSIPATES,
-            damped,
-            walls,
-            hist: S::HIST,
-            spin_hist: if T::ROTATION { S::SPIN_HIST } else { 0 },
-            last_step: false,
-            telescoped: (damped || T::DISSIPATES) && !S::CORRECTS_X,
-        }
-    }
-    fn layout(&self) -> Layout {
-        Layout {
-            rotation: self.rotation,
-            hist: self.hist,
-            spin_hist: self.spin_hist,
-            dissipation: self.dissipation,
-            damped: self.damped,
-            walls: self.walls,
-            last_step: self.last_step,
-        }
-    }
-}
 
 /// Highest bead centre, and highest bead top (centre + radius), of a list of
 /// bodies (its beads): [`World::bed_top`] before there is a world.
@@ -266,18 +48,6 @@ fn highest(beads: impl Iterator<Item = (f64, f64)>) -> Option<(f64, f64)> {
     beads
         .map(|(z, r)| (z, z + r))
         .reduce(|a, c| (a.0.max(c.0), a.1.max(c.1)))
-}
-
-/// AVX2 and FMA present (x86-64 only).
-pub fn simd_available() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
 }
 
 /// The energy book's raw sums over every body, in index order (see
@@ -591,17 +361,6 @@ impl World {
         }
     }
 
-    /// Flag the pairs whose shear spring holds anything (any bit set, a
-    /// signed zero too: the pair pass writes it back to +0 when apart, as
-    /// it always did), e.g. carried over a list build.
-    pub(super) fn mark_held_shear(&mut self) {
-        for (t, s) in self.touch.iter_mut().zip(&self.shear) {
-            if (s.x.to_bits() | s.y.to_bits() | s.z.to_bits()) != 0 {
-                *t |= super::kernels::HELD_SHEAR;
-            }
-        }
-    }
-
     /// Vectors per pair slot of `fpair`: the force, and n × F_t when the
     /// model rotates.
     pub(super) fn slot_width(&self) -> usize {
@@ -905,7 +664,7 @@ impl World {
     /// The first body found outside the box, as a description.
     pub fn escaped(&self, escape_height: f64) -> Option<String> {
         if self.model.profile == Profile::StudyCode {
-            return super::study::escaped(self);
+            return super::study::escaped(&self.beads, &self.large, self.model.walls.side);
         }
         let walls = self.model.walls;
         if !walls.any() {
@@ -931,10 +690,16 @@ impl World {
         check("bead", &self.beads).or_else(|| check("ball", &self.large))
     }
 
-    /// Append a body as a large body (the ball), then restart the integrator.
-    pub fn add_large(&mut self, body: BodyInit) {
+    /// Every body as it stands: the beads, then the large bodies.
+    pub fn bodies(&self) -> Vec<BodyInit> {
         let mut all = self.beads.to_init(Material::Bead);
         all.extend(self.large.to_init(Material::Ball));
+        all
+    }
+
+    /// Append a body as a large body (the ball), then restart the integrator.
+    pub fn add_large(&mut self, body: BodyInit) {
+        let mut all = self.bodies();
         all.push(BodyInit {
             material: Material::Ball,
             ..body
@@ -956,6 +721,7 @@ mod tests {
     use super::*;
     use crate::engine::generate::generate_bed;
     use crate::engine::run::ball_body;
+    use crate::scenario::Params;
 
     fn scene(tangential: TangentialKind, scheme: SchemeKind, gamma: f64, clamp: bool) -> World {
         let mut p = Params::default();

@@ -57,8 +57,7 @@ impl Sink for RunSink<'_> {
             return;
         }
         if let Some(f) = &mut self.trajectory {
-            let mut all = w.beads.to_init(Material::Bead);
-            all.extend(w.large.to_init(Material::Ball));
+            let all = w.bodies();
             let text = xyz::to_xyz(&all, self.side, w.time);
             let text = text.replacen(" pbc=", &format!(" phase={} pbc=", phase.name()), 1);
             if f.write_all(text.as_bytes()).is_ok() {

@@ -47,11 +47,36 @@ pub struct Slurm {
     pub binary: PathBuf,
 }
 
+/// What a script runs: an array of bed settles, an array of shots, or
+/// the report job (stored in `slurm.json` by its lower-case name).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Part {
+    Beds,
+    Shots,
+    Report,
+}
+
+impl Part {
+    pub fn name(self) -> &'static str {
+        match self {
+            Part::Beds => "beds",
+            Part::Shots => "shots",
+            Part::Report => "report",
+        }
+    }
+}
+
+impl std::fmt::Display for Part {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.pad(self.name())
+    }
+}
+
 /// One array (or the report job) as written and submitted.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Submitted {
-    /// `beds`, `shots` or `report`.
-    pub what: String,
+    pub what: Part,
     pub script: PathBuf,
     /// First unit and number of units (0 for the report).
     pub offset: usize,
@@ -121,7 +146,7 @@ pub fn chunks(lo: usize, n: usize, max: usize) -> Vec<(usize, usize)> {
 }
 
 impl Slurm {
-    fn header(&self, job: &Job, what: &str, log: &str, array: Option<&str>) -> String {
+    fn header(&self, job: &Job, what: Part, log: &str, array: Option<&str>) -> String {
         let mut s = String::from("#!/bin/bash\n");
         s += &format!(
             "# cannonball sweep {}, job {}: {what}. Written by `cannonball sweep --executor slurm`.\n",
@@ -137,13 +162,13 @@ impl Slurm {
         );
         s += "#SBATCH --open-mode=append\n";
         s += "#SBATCH --requeue\n";
-        if what == "shots" {
+        if what == Part::Shots {
             // Two minutes before the time limit: a run with checkpoints
             // (output.checkpoint_every) writes one, requeues its task and
             // stops; the next attempt continues from it.
             s += "#SBATCH --signal=B:USR1@120\n";
         }
-        let cpus = if what == "report" {
+        let cpus = if what == Part::Report {
             1
         } else {
             self.cpus_per_task.unwrap_or(1)
@@ -188,13 +213,13 @@ impl Slurm {
         let threads = self.cpus_per_task.unwrap_or(1);
         let mut out = Vec::new();
         let parts = [
-            ("beds", chunks(0, job.beds.len(), max)),
-            ("shots", chunks(job.beds.len(), job.shots.len(), max)),
+            (Part::Beds, chunks(0, job.beds.len(), max)),
+            (Part::Shots, chunks(job.beds.len(), job.shots.len(), max)),
         ];
         for (what, cut) in parts {
             for (k, &(offset, count)) in cut.iter().enumerate() {
                 let stem = if k == 0 {
-                    what.to_string()
+                    what.name().to_string()
                 } else {
                     format!("{what}-{k}")
                 };
@@ -212,7 +237,7 @@ impl Slurm {
                 let script = job.job_dir().join(format!("{stem}.sbatch"));
                 store::write_atomic(&script, s.as_bytes())?;
                 out.push(Submitted {
-                    what: what.into(),
+                    what,
                     script,
                     offset,
                     count,
@@ -220,12 +245,12 @@ impl Slurm {
                 });
             }
         }
-        let mut s = self.header(job, "report", "report.out", None);
+        let mut s = self.header(job, Part::Report, "report.out", None);
         s += &self.task_line(job, "--finish");
         let script = job.job_dir().join("report.sbatch");
         store::write_atomic(&script, s.as_bytes())?;
         out.push(Submitted {
-            what: "report".into(),
+            what: Part::Report,
             script,
             offset: 0,
             count: 0,
@@ -238,19 +263,19 @@ impl Slurm {
     /// array (and, when throttled, on the shot array before it, so `%K`
     /// holds across arrays); the report on every shot array.
     fn depends_on(&self, scripts: &[Submitted], i: usize) -> Vec<usize> {
-        let before = |what: &'static str| (0..i).filter(move |&j| scripts[j].what == what);
-        match scripts[i].what.as_str() {
-            "shots" => {
-                let mut d: Vec<usize> = before("beds").collect();
+        let before = |what: Part| (0..i).filter(move |&j| scripts[j].what == what);
+        match scripts[i].what {
+            Part::Shots => {
+                let mut d: Vec<usize> = before(Part::Beds).collect();
                 if self.max_parallel.is_some()
-                    && let Some(p) = before("shots").next_back()
+                    && let Some(p) = before(Part::Shots).next_back()
                 {
                     d.push(p);
                 }
                 d
             }
-            "report" => before("shots").collect(),
-            _ => Vec::new(),
+            Part::Report => before(Part::Shots).collect(),
+            Part::Beds => Vec::new(),
         }
     }
 
@@ -422,9 +447,9 @@ mod tests {
         assert_eq!(chunks(0, 6, 3), vec![(0, 3), (3, 3)]);
     }
 
-    fn script(what: &str) -> Submitted {
+    fn script(what: Part) -> Submitted {
         Submitted {
-            what: what.into(),
+            what,
             script: PathBuf::from(format!("{what}.sbatch")),
             offset: 0,
             count: 1,
@@ -435,10 +460,10 @@ mod tests {
     #[test]
     fn shots_wait_for_beds_and_the_report_for_shots() {
         let s = [
-            script("beds"),
-            script("shots"),
-            script("shots"),
-            script("report"),
+            script(Part::Beds),
+            script(Part::Shots),
+            script(Part::Shots),
+            script(Part::Report),
         ];
         let free = Slurm::default();
         assert_eq!(free.depends_on(&s, 0), Vec::<usize>::new());
@@ -452,7 +477,7 @@ mod tests {
         };
         assert_eq!(k.depends_on(&s, 2), vec![0, 1]);
         // No beds to settle: the shots wait for nothing.
-        let s = [script("shots"), script("report")];
+        let s = [script(Part::Shots), script(Part::Report)];
         assert_eq!(free.depends_on(&s, 0), Vec::<usize>::new());
         assert_eq!(free.depends_on(&s, 1), vec![0]);
     }

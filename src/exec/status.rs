@@ -72,7 +72,7 @@ pub fn active_slurm_tasks(dir: &Path) -> Vec<QueueEntry> {
         .iter()
         .filter_map(|j| SlurmRecord::read(&j.job_dir()))
         .flat_map(|r| r.scripts)
-        .filter(|s| s.what != "report")
+        .filter(|s| s.what != super::slurm::Part::Report)
         .filter_map(|s| s.job_id)
         .collect();
     queue(&ids).unwrap_or_default()

@@ -8,6 +8,7 @@ use serde_json::Value;
 
 use super::ReportError;
 use crate::analysis::drag::DragStatus;
+use crate::engine::StopReason;
 use crate::scenario::Params;
 use crate::store::schema::{self, Meta, Metric, Observable, SweepRecord};
 use crate::store::{GitState, Status, read_parquet};
@@ -81,12 +82,13 @@ pub struct RunInfo {
     pub meta: Option<Meta>,
     /// The run's own resolved parameters (`config.toml`), else the base.
     pub params: Params,
-    pub stop_reason: String,
+    /// The rule that stopped the run's last phase (none when nothing is stored).
+    pub stop_reason: Option<StopReason>,
     pub detail: String,
     pub wall_time_s: Option<f64>,
     /// Shot outcome time [s] and its rule.
     pub shot_time: Option<f64>,
-    pub shot_reason: Option<String>,
+    pub shot_reason: Option<StopReason>,
     pub folder: PathBuf,
     pub has_series: bool,
     /// `trajectory.xyz`, when the run recorded frames.
@@ -105,6 +107,13 @@ impl RunInfo {
             RunState::Unreadable(_) => "unreadable",
             RunState::Stored(s) => s.name(),
         }
+    }
+    /// The shot's stop rule, else the last phase's, by name ("" when
+    /// nothing is stored).
+    pub fn reason_name(&self) -> &'static str {
+        self.shot_reason
+            .or(self.stop_reason)
+            .map_or("", StopReason::name)
     }
     /// Sampling interval of the run's series [s].
     pub fn sample_every(&self) -> f64 {
@@ -363,11 +372,7 @@ pub fn load(dir: &Path) -> Result<SweepData, ReportError> {
                 .cloned()
                 .zip(row.values.clone())
                 .collect(),
-            stop_reason: meta
-                .as_ref()
-                .and_then(|m| m.stop_reason)
-                .map(|s| s.name().to_string())
-                .unwrap_or_default(),
+            stop_reason: meta.as_ref().and_then(|m| m.stop_reason),
             detail: match (&meta, &state) {
                 (Some(m), _) => m.detail.clone(),
                 (None, RunState::Unreadable(e)) => e.clone(),
@@ -375,7 +380,7 @@ pub fn load(dir: &Path) -> Result<SweepData, ReportError> {
             },
             wall_time_s: meta.as_ref().map(|m| m.wall_time_s),
             shot_time: shot.map(|s| s.time),
-            shot_reason: shot.map(|s| s.reason.name().to_string()),
+            shot_reason: shot.map(|s| s.reason),
             has_series: sp.exists(),
             trajectory: traj.exists().then_some(traj),
             folder,
@@ -633,11 +638,7 @@ pub fn aggregate(d: &SweepData) -> Result<Aggregates, ReportError> {
         m_point.push(r.point as u32);
         m_rep.push(r.repetition as u32);
         m_status.push(r.status_name().to_string());
-        m_reason.push(
-            r.shot_reason
-                .clone()
-                .unwrap_or_else(|| r.stop_reason.clone()),
-        );
+        m_reason.push(r.reason_name().to_string());
         for (k, col) in m_axis.iter_mut().enumerate() {
             col.push(
                 r.axis_values

@@ -13,6 +13,7 @@ use super::chart::{Figure, Placement};
 use super::data::{Aggregates, SETTLE_FRACTION, SweepData, value_text};
 use super::sections::Rendered;
 use super::{ReportError, html};
+use crate::engine::StopReason;
 use crate::scenario::Params;
 use crate::store::Metric;
 
@@ -180,7 +181,7 @@ pub fn render(d: &SweepData, a: &Aggregates, sections: &[Rendered]) -> Result<St
             point: r.point,
             repetition: r.repetition,
             status: r.status_name(),
-            reason: &r.stop_reason,
+            reason: r.stop_reason.map_or("", StopReason::name),
             detail: &r.detail,
         })
         .collect();
@@ -387,7 +388,7 @@ pub fn render(d: &SweepData, a: &Aggregates, sections: &[Rendered]) -> Result<St
                 seed: r.seed.to_string(),
                 values: vals.join(", "),
                 status: r.status_name(),
-                reason: r.shot_reason.as_deref().unwrap_or(&r.stop_reason),
+                reason: r.reason_name(),
                 shot_time: fmt_opt(r.shot_time, 4),
                 wall_time: fmt_opt(r.wall_time_s, 1),
                 energy: energy_cells(r.meta.as_ref()),

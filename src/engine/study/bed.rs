@@ -27,7 +27,7 @@ use rand_chacha::rand_core::SeedableRng;
 
 use crate::engine::V3;
 use crate::engine::bodies::BodyInit;
-use crate::engine::generate::{BedError, uniform};
+use crate::engine::draw::{BedError, uniform};
 use crate::scenario::params::{Material, Params};
 
 /// One attempt of the rule, as [`generate_watched`] reports it.

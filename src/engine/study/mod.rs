@@ -42,8 +42,9 @@ mod kernels;
 pub mod laws;
 pub mod stop;
 
+use super::bodies::Bodies;
 use super::contact::PairCoef;
-use super::world::{Needs, World};
+use super::needs::Needs;
 use crate::scenario::Params;
 
 /// What the profile stores: a_prev per body (its one history vector), the
@@ -91,12 +92,12 @@ pub fn ball_bead_sides(p: &Params) -> (PairCoef, PairCoef) {
     (bead, ball)
 }
 
-/// The study's bounds check: the first body with |x| or |y| above 3 W (no
-/// check in z, none at the floor), as a description.
-pub fn escaped(w: &World) -> Option<String> {
-    let side = w.model.walls.side?;
-    let limit = ESCAPE_SIDES * side;
-    for (kind, b) in [("bead", &w.beads), ("ball", &w.large)] {
+/// The study's bounds check of a box of side `side` (none without side
+/// walls): the first bead or large body with |x| or |y| above 3 W (no check
+/// in z, none at the floor), as a description.
+pub fn escaped(beads: &Bodies, large: &Bodies, side: Option<f64>) -> Option<String> {
+    let limit = ESCAPE_SIDES * side?;
+    for (kind, b) in [("bead", beads), ("ball", large)] {
         for i in 0..b.len() {
             let p = b.x[i];
             if p.x.abs() > limit || p.y.abs() > limit || !p.iter().all(|c| c.is_finite()) {
@@ -111,6 +112,6 @@ pub fn escaped(w: &World) -> Option<String> {
 }
 
 /// Total kinetic energy, beads then large bodies (the stop rule's reading).
-pub fn kinetic_energy(w: &World) -> f64 {
-    w.beads.kinetic_energy() + w.large.kinetic_energy()
+pub fn kinetic_energy(beads: &Bodies, large: &Bodies) -> f64 {
+    beads.kinetic_energy() + large.kinetic_energy()
 }

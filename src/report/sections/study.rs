@@ -9,7 +9,7 @@ use std::path::Path;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use super::{Rendered, impact, mirrors};
+use super::{Rendered, Shows, impact, mirrors, study_figure};
 use crate::report::animate::SLICE_HALF;
 use crate::report::chart::{
     ChartOpts, DE, ErrorSeries, FONT, FigureSink, Placement, Stat, band_chart, color,
@@ -266,7 +266,7 @@ pub fn render(d: &SweepData, a: &Aggregates) -> Result<Rendered, ReportError> {
             Placement::Gallery,
             caption(
                 "ke_point",
-                context! { label, n, mirrors => mirrors(Some("Figs 4–6, 10, 13")) },
+                context! { label, n, mirrors => mirrors(study_figure(&x_keys, Shows::KePoint)) },
             )?,
             svg,
             &title,
@@ -293,7 +293,7 @@ pub fn render(d: &SweepData, a: &Aggregates) -> Result<Rendered, ReportError> {
             Placement::Gallery,
             caption(
                 "speed_point",
-                context! { label, n, mirrors => mirrors(Some("Figs 4–6, 14")) },
+                context! { label, n, mirrors => mirrors(study_figure(&x_keys, Shows::SpeedPoint)) },
             )?,
             svg,
             &title,
@@ -365,7 +365,7 @@ pub fn render(d: &SweepData, a: &Aggregates) -> Result<Rendered, ReportError> {
             Placement::Key(0),
             caption(
                 "ke_overlay",
-                context! { x_key, suffix, mirrors => mirrors(Some("Figs 11, 15, 19")) },
+                context! { x_key, suffix, mirrors => mirrors(study_figure(&x_keys, Shows::KeOverlay)) },
             )?,
             svg,
             &title,
@@ -384,7 +384,7 @@ pub fn render(d: &SweepData, a: &Aggregates) -> Result<Rendered, ReportError> {
                 Placement::Key(1),
                 caption(
                     "speed_overlay",
-                    context! { x_key, suffix, mirrors => mirrors(Some("Figs 11, 16")) },
+                    context! { x_key, suffix, mirrors => mirrors(study_figure(&x_keys, Shows::SpeedOverlay)) },
                 )?,
                 svg,
                 &title,
@@ -465,7 +465,7 @@ pub fn render(d: &SweepData, a: &Aggregates) -> Result<Rendered, ReportError> {
                     x_key,
                     suffix,
                     settle_fraction => format!("{SETTLE_FRACTION:.0e}"),
-                    mirrors => mirrors(Some("Figs 9, 12, 20")),
+                    mirrors => mirrors(study_figure(&x_keys, Shows::Stabilisation)),
                 },
             )?,
             svg,
@@ -477,14 +477,14 @@ pub fn render(d: &SweepData, a: &Aggregates) -> Result<Rendered, ReportError> {
                 "sum_ke",
                 "time-mean kinetic energy [J]",
                 "Mean kinetic energy over the shot",
-                Some("Figs 7, 12, 20"),
+                study_figure(&x_keys, Shows::KeOverlay),
             ),
             (
                 Metric::MeanBallSpeed,
                 "sum_speed",
                 "time-mean ball speed [m/s]",
                 "Mean ball speed over the shot",
-                Some("Figs 8, 12, 20"),
+                study_figure(&x_keys, Shows::SpeedOverlay),
             ),
             (
                 Metric::MaxDepth,
