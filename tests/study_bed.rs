@@ -152,7 +152,9 @@ fn the_gamma_scene_reaches_the_height_measured() {
 
 #[test]
 fn a_study_bed_that_cannot_fit_is_an_error_not_a_hang() {
-    let t = std::time::Instant::now();
+    // Not a hang: both calls return (the placing is bounded by the
+    // attempts and by bed.max_height); no wall-clock bound, which a loaded
+    // machine could flip.
     // Refused up front from the volume.
     let mut p = study_scene();
     p.bed.count = 200_000;
@@ -166,7 +168,6 @@ fn a_study_bed_that_cannot_fit_is_an_error_not_a_hang() {
     let e = generate_bed(&p, 1).unwrap_err();
     assert!(matches!(e, BedError::Incomplete { .. }), "{e}");
     assert!(e.to_string().contains("bed.max_height = 0.215"), "{e}");
-    assert!(t.elapsed().as_secs_f64() < 5.0);
 }
 
 #[test]

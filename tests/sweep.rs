@@ -671,7 +671,9 @@ fn a_killed_sweep_resumes_and_runs_each_run_once() {
             })
             .unwrap_or_default()
     };
-    let mut child = bin()
+    // Killed as SIGKILL would, right after its second run is stored
+    // (`CANNONBALL_TEST_DIE_AFTER_RUNS`): no race with the clock.
+    let killed = bin()
         .arg("sweep")
         .arg(&f)
         .arg("-j")
@@ -679,19 +681,13 @@ fn a_killed_sweep_resumes_and_runs_each_run_once() {
         .args(["--set", "bed.count=150"])
         .arg("--root")
         .arg(&root)
-        .stderr(std::process::Stdio::null())
-        .stdout(std::process::Stdio::null())
-        .spawn()
+        .env("CANNONBALL_TEST_DIE_AFTER_RUNS", "2")
+        .output()
         .unwrap();
-    let t = std::time::Instant::now();
-    while done(&runs).is_empty() {
-        assert!(t.elapsed().as_secs() < 60, "no run finished");
-        std::thread::sleep(std::time::Duration::from_millis(5));
-    }
-    child.kill().unwrap();
-    child.wait().unwrap();
+    use std::os::unix::process::ExitStatusExt;
+    assert_eq!(killed.status.signal(), Some(9), "{killed:?}");
     let before = done(&runs);
-    assert!(!before.is_empty() && before.len() < 6, "{before:?}");
+    assert_eq!(before.len(), 2, "{before:?}");
     let metas: Vec<String> = before
         .iter()
         .map(|id| std::fs::read_to_string(runs.join(id).join("meta.json")).unwrap())
@@ -739,7 +735,7 @@ fn a_killed_sweep_resumes_and_runs_each_run_once() {
             .lines()
             .filter(|l| l.contains(&format!(" {id} point=")))
             .count();
-        assert!(n <= 1, "{id} logged {n} times");
+        assert_eq!(n, 1, "{id} logged {n} times: each run runs once");
     }
     let out = String::from_utf8_lossy(&o.stdout);
     assert!(

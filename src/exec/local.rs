@@ -5,7 +5,7 @@
 //! run) and then spawns its runs on the shared bed. The engine's own
 //! parallel regions run on the same pool, so idle cores help running runs.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
 use crate::engine::Phase;
@@ -58,6 +58,19 @@ pub(super) fn run_line(r: &ShotUnit, res: &Result<Meta, ExecError>, bed: &str) -
     }
 }
 
+/// The tests' deterministic kill of a sweep:
+/// `CANNONBALL_TEST_DIE_AFTER_RUNS=<k>` makes the local executor die as
+/// under SIGKILL right after the k-th run of this invocation is stored and
+/// logged (a kill timed by polling the runs folder races with the runs).
+/// Unset in normal use.
+fn test_die_after_runs() -> Option<usize> {
+    std::env::var("CANNONBALL_TEST_DIE_AFTER_RUNS")
+        .ok()?
+        .parse()
+        .ok()
+        .filter(|&k| k > 0)
+}
+
 impl Executor for Local {
     fn execute(&self, job: &Job) -> Result<Executed, ExecError> {
         let threads = self.pool_size();
@@ -86,6 +99,8 @@ impl Executor for Local {
             threads
         ));
         let stop = AtomicBool::new(false);
+        let die_after = test_die_after_runs();
+        let ran = AtomicUsize::new(0);
         let errors: Mutex<Vec<(String, String)>> = Mutex::new(Vec::new());
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
@@ -115,6 +130,9 @@ impl Executor for Local {
             let line = run_line(r, &res, src.log_word());
             logln(&line);
             display.line(format!("[{n}/{}] {line}", display.total));
+            if die_after.is_some_and(|k| ran.fetch_add(1, Ordering::SeqCst) + 1 >= k) {
+                super::checkpoint::test_die();
+            }
             let bad = !matches!(&res, Ok(m) if m.status == Status::Done);
             if bad && self.fail_fast {
                 stop.store(true, Ordering::Relaxed);
