@@ -82,6 +82,15 @@ pub fn no_data_svg(title: &str, why: &str) -> String {
 
 pub(super) type DE = Box<dyn std::error::Error>;
 
+/// A chart drawn only when it has something to show; `None` (the sink's
+/// "no data" panel) otherwise.
+pub(super) fn drawn(
+    has_data: bool,
+    draw: impl FnOnce() -> Result<String, DE>,
+) -> Result<Option<String>, DE> {
+    if has_data { draw().map(Some) } else { Ok(None) }
+}
+
 /// Writes each figure's SVG, or an SVG saying why it has no data, into a
 /// folder's `fig/`, and keeps the figures in page order.
 pub(super) struct FigureSink<'a> {

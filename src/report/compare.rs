@@ -12,7 +12,7 @@ use serde_json::Value;
 
 use super::chart::{
     Area, ChartOpts, DE, ErrorSeries, FONT, Figure, FigureSink, H, Placement, Stat, band_at, color,
-    errorbar_chart, lin_log_chart, lin_log_panels, log_decades, time_chart, x_desc, x_group,
+    drawn, errorbar_chart, lin_log_chart, lin_log_panels, log_decades, time_chart, x_desc, x_group,
     x_positions,
 };
 use super::data::{self, Aggregates, Band, Point, SETTLE_FRACTION, SweepData, value_text};
@@ -359,11 +359,9 @@ pub fn build_compare(a: &Path, b: &Path, out: &Path) -> Result<PathBuf, ReportEr
             }
         }
         let title = format!("{what} vs time: {la} and {lb}");
-        let svg = if curves.is_empty() {
-            Ok(None)
-        } else {
-            overlay_chart(&title, ylab, &curves, (&styles.0, &styles.1), t_max).map(Some)
-        };
+        let svg = drawn(!curves.is_empty(), || {
+            overlay_chart(&title, ylab, &curves, (&styles.0, &styles.1), t_max)
+        });
         sink.emit(
             &format!("{short}_overlay"),
             "Both sweeps on shared axes",
@@ -402,11 +400,9 @@ pub fn build_compare(a: &Path, b: &Path, out: &Path) -> Result<PathBuf, ReportEr
                 curves.push((lb.clone(), color(3), b));
             }
             let title = format!("{what} vs time — {x_key} = {v}");
-            let svg = if curves.is_empty() {
-                Ok(None)
-            } else {
-                lin_log_chart(&title, ylab, &curves, true, t_max).map(Some)
-            };
+            let svg = drawn(!curves.is_empty(), || {
+                lin_log_chart(&title, ylab, &curves, true, t_max)
+            });
             sink.emit(
                 &format!("{short}_p{i}"),
                 "Per swept value",
@@ -481,11 +477,9 @@ pub fn build_compare(a: &Path, b: &Path, out: &Path) -> Result<PathBuf, ReportEr
             .filter(|s| !s.2.is_empty())
             .collect();
         let title = format!("{what} against {x_key}");
-        let svg = if series.is_empty() {
-            Ok(None)
-        } else {
-            errorbar_chart(&title, &x_desc(&group), ylab, &series, xl.as_deref()).map(Some)
-        };
+        let svg = drawn(!series.is_empty(), || {
+            errorbar_chart(&title, &x_desc(&group), ylab, &series, xl.as_deref())
+        });
         sink.emit(
             &format!("sum_{short}"),
             "Summaries against the swept value",

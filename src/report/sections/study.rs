@@ -12,7 +12,7 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 use super::{Rendered, Shows, impact, mirrors, study_figure};
 use crate::report::animate::SLICE_HALF;
 use crate::report::chart::{
-    ChartOpts, DE, ErrorSeries, FONT, FigureSink, Placement, Stat, band_chart, color,
+    ChartOpts, DE, ErrorSeries, FONT, FigureSink, Placement, Stat, band_chart, color, drawn,
     errorbar_chart, lin_log_chart, per_run_chart, x_desc, x_group, x_positions,
 };
 use crate::report::data::{Aggregates, Band, Point, SETTLE_FRACTION, SweepData, legend_value};
@@ -342,9 +342,7 @@ pub fn render(d: &SweepData, a: &Aggregates) -> Result<Rendered, ReportError> {
         // Kinetic energy: geometric means on log y.
         let title = format!("Kinetic energy vs time{suffix}");
         let curves = curves_of(Observable::KineticEnergy);
-        let svg = if curves.is_empty() {
-            Ok(None)
-        } else {
+        let svg = drawn(!curves.is_empty(), || {
             band_chart(
                 &curves,
                 ChartOpts {
@@ -357,8 +355,7 @@ pub fn render(d: &SweepData, a: &Aggregates) -> Result<Rendered, ReportError> {
                     title_size: 18,
                 },
             )
-            .map(Some)
-        };
+        });
         sink.emit(
             &format!("ke_overlay_g{g}"),
             "Overlays",
@@ -372,12 +369,10 @@ pub fn render(d: &SweepData, a: &Aggregates) -> Result<Rendered, ReportError> {
         )?;
         let title = format!("Ball speed vs time{suffix}");
         let curves = curves_of(Observable::BallSpeed);
-        let svg = if curves.is_empty() {
-            Ok(None)
-        } else {
-            lin_log_chart(&title, "ball speed [m/s]", &curves, false, t_max).map(Some)
-        };
         if ball {
+            let svg = drawn(!curves.is_empty(), || {
+                lin_log_chart(&title, "ball speed [m/s]", &curves, false, t_max)
+            });
             sink.emit(
                 &format!("speed_overlay_g{g}"),
                 "Overlays",
@@ -392,24 +387,21 @@ pub fn render(d: &SweepData, a: &Aggregates) -> Result<Rendered, ReportError> {
         }
         let title = format!("Mean ball depth (penetration below the bed surface) vs time{suffix}");
         let curves = curves_of(Observable::BallDepth);
-        let svg = if curves.is_empty() {
-            Ok(None)
-        } else {
-            band_chart(
-                &curves,
-                ChartOpts {
-                    title: &title,
-                    y_desc: "ball depth [m]",
-                    bands: true,
-                    log_y: false,
-                    stat: Stat::Mean,
-                    t_max,
-                    title_size: 16,
-                },
-            )
-            .map(Some)
-        };
         if ball {
+            let svg = drawn(!curves.is_empty(), || {
+                band_chart(
+                    &curves,
+                    ChartOpts {
+                        title: &title,
+                        y_desc: "ball depth [m]",
+                        bands: true,
+                        log_y: false,
+                        stat: Stat::Mean,
+                        t_max,
+                        title_size: 16,
+                    },
+                )
+            });
             sink.emit(
                 &format!("depth_overlay_g{g}"),
                 "Overlays",
@@ -450,11 +442,9 @@ pub fn render(d: &SweepData, a: &Aggregates) -> Result<Rendered, ReportError> {
         .into_iter()
         .filter(|s| !s.2.is_empty())
         .collect();
-        let svg = if both.is_empty() {
-            Ok(None)
-        } else {
-            errorbar_chart(&title, &x_desc(&x_keys), "time [s]", &both, xl.as_deref()).map(Some)
-        };
+        let svg = drawn(!both.is_empty(), || {
+            errorbar_chart(&title, &x_desc(&x_keys), "time [s]", &both, xl.as_deref())
+        });
         sink.emit(
             &format!("sum_tstab_g{g}"),
             "Summaries against the swept parameter",
@@ -523,9 +513,7 @@ pub fn render(d: &SweepData, a: &Aggregates) -> Result<Rendered, ReportError> {
             }
             let pts_e = series_of(metric);
             let title = format!("{what}{suffix}");
-            let svg = if pts_e.is_empty() {
-                Ok(None)
-            } else {
+            let svg = drawn(!pts_e.is_empty(), || {
                 errorbar_chart(
                     &title,
                     &x_desc(&x_keys),
@@ -533,8 +521,7 @@ pub fn render(d: &SweepData, a: &Aggregates) -> Result<Rendered, ReportError> {
                     &[(String::new(), color(0), pts_e)],
                     xl.as_deref(),
                 )
-                .map(Some)
-            };
+            });
             sink.emit(
                 &format!("{short}_g{g}"),
                 "Summaries against the swept parameter",
@@ -567,11 +554,9 @@ pub fn render(d: &SweepData, a: &Aggregates) -> Result<Rendered, ReportError> {
         }
     }
     let title = "Maximum overlap ratio per run";
-    let svg = if pts.is_empty() {
-        Ok(None)
-    } else {
-        per_run_chart(title, "max overlap ratio [-]", &pts, &legend).map(Some)
-    };
+    let svg = drawn(!pts.is_empty(), || {
+        per_run_chart(title, "max overlap ratio [-]", &pts, &legend)
+    });
     sink.emit(
         "overlap_runs",
         "Contacts",
