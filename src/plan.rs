@@ -250,14 +250,28 @@ pub fn bed_key(p: &Params) -> Option<String> {
             names.push(&p.ball.material);
         }
         let used: BTreeMap<&str, J> = names
-            .into_iter()
+            .iter()
+            .copied()
             .flatten()
             .filter_map(|n| {
                 let v = serde_json::to_value(p.materials.get(n)?).ok()?;
                 Some((n.as_str(), v))
             })
             .collect();
+        // And the explicit values of the pairs among them ([pairs.a.b]),
+        // named only where there are some.
+        let mut given = BTreeMap::new();
+        for a in used.keys() {
+            for b in used.keys().filter(|b| a < *b) {
+                if let Some(g) = p.pair_spec(a, b) {
+                    given.insert(format!("{a}+{b}"), serde_json::to_value(g).ok()?);
+                }
+            }
+        }
         k.insert("materials".into(), serde_json::to_value(used).ok()?);
+        if !given.is_empty() {
+            k.insert("pairs".into(), serde_json::to_value(given).ok()?);
+        }
     }
     Some(store::short_hash(&J::Object(k)))
 }

@@ -647,3 +647,191 @@ fn a_materials_density_sets_the_masses_of_its_bodies() {
         "{e}"
     );
 }
+
+/// The restitution of a steel ball meeting a glass bead head-on at 1 m/s
+/// (no gravity, no walls) under `scheme`, the scenario `text` giving the
+/// materials: measured from the two velocities once they part.
+fn ball_on_bead_restitution(text: &str, scheme: Scheme) -> f64 {
+    let sc = cannonball::scenario::load_str(text, std::path::Path::new("s.toml"), &[]).unwrap();
+    let mut p = sc.params;
+    p.gravity.vector = [0.0; 3];
+    p.container.walls = false;
+    p.container.floor = false;
+    p.integrator.scheme = scheme;
+    let (d_ball, d_bead, v) = (0.02, 0.005, 1.0);
+    let m_ball = 7800.0 * std::f64::consts::PI / 6.0 * d_ball * d_ball * d_ball;
+    let m_bead = 2500.0 * std::f64::consts::PI / 6.0 * d_bead * d_bead * d_bead;
+    // The undamped Hertz contact time 2.87 (m*²/(R* E*² v))^{1/5}, E* of
+    // glass (E 5e7, ν 0.22) against steel (2e11, 0.3): 200 steps in it.
+    let e_star = 1.0 / ((1.0 - 0.22f64.powi(2)) / 5e7 + (1.0 - 0.3f64.powi(2)) / 2e11);
+    let m_star = m_ball * m_bead / (m_ball + m_bead);
+    let r_star = 0.25 * d_ball * d_bead / (d_ball + d_bead);
+    let tc = 2.87 * (m_star * m_star / (r_star * e_star * e_star * v)).powf(0.2);
+    p.integrator.dt = tc / 200.0;
+    let gap = 1e-6;
+    let mut w = world(
+        &p,
+        &[
+            ball(0, [0.0, 0.0, 0.0], [0.0, 0.0, -v], d_ball, m_ball),
+            bead(
+                1,
+                [0.0, 0.0, -0.5 * (d_ball + d_bead) - gap],
+                [0.0; 3],
+                d_bead,
+                m_bead,
+            ),
+        ],
+    );
+    collide(&mut w, 100_000);
+    (w.large.v[0].z - w.beads.v[0].z) / v
+}
+
+#[test]
+fn a_pair_table_sets_the_restitution_of_the_pair_it_names_and_only_of_it() {
+    // Mixed, the steel–glass impact bounces at √(0.8 · 0.9); with the pair
+    // given, at its own e; the glass–glass pair keeps glass's.
+    let given = scenario("[pairs.steel.glass]\nrestitution = 0.5\nfriction = 0.25\n");
+    for scheme in schemes() {
+        let mixed = ball_on_bead_restitution(&scenario(""), scheme);
+        let own = ball_on_bead_restitution(&given, scheme);
+        println!("{scheme:?}: mixed e {mixed:.5}, given 0.5: {own:.5}");
+        assert!(
+            rel(mixed, (0.8f64 * 0.9).sqrt()) < 0.02,
+            "{scheme:?}: {mixed}"
+        );
+        assert!(rel(own, 0.5) < 0.02, "{scheme:?}: {own}");
+    }
+    let s = cannonball::scenario::load_str(&given, std::path::Path::new("s.toml"), &[]).unwrap();
+    let m = cannonball::engine::world::Model::from_params(&s.params);
+    assert_eq!(m.ball_bead.gamma, hertz_damping(0.5, false));
+    assert_eq!(m.ball_bead.mu, 0.25);
+    assert_eq!(m.bead_bead.gamma, hertz_damping(0.8, false));
+    assert_eq!(m.bead_bead.mu, 0.0);
+    // A value the table does not give is mixed: μ_r here, and μ, e of the
+    // ball against the box (steel–glass too: the box is glass).
+    assert_eq!(m.ball_bead.mu_r, 0.0);
+    assert_eq!(m.ball_wall.gamma, hertz_damping(0.5, false));
+    let only_e = scenario("[pairs.glass.steel]\nrestitution = 0.5\n");
+    let s = cannonball::scenario::load_str(&only_e, std::path::Path::new("s.toml"), &[]).unwrap();
+    let m = cannonball::engine::world::Model::from_params(&s.params);
+    assert_eq!(m.ball_bead.mu, 0.0);
+    assert_eq!(m.ball_bead.gamma, hertz_damping(0.5, false));
+    // The check table prints the pair's restitution.
+    let dir = tmp_dir("hertz", "pairs");
+    std::fs::write(dir.join("s.toml"), &given).unwrap();
+    let out = cb(&["check", "s.toml"], &dir);
+    let text = String::from_utf8_lossy(&out.stdout);
+    let row = text
+        .lines()
+        .find(|l| l.contains("ball-bead"))
+        .unwrap_or_else(|| panic!("no ball-bead row:\n{text}"));
+    assert!(row.contains("0.500"), "{row}");
+}
+
+#[test]
+fn a_pair_table_is_refused_where_it_names_no_unlike_pair_of_the_scenes_materials() {
+    for (extra, key, why, line) in [
+        (
+            "[pairs.glass.brass]\nrestitution = 0.5\n",
+            "pairs.glass.brass",
+            "names no material",
+            "s.toml:19:",
+        ),
+        (
+            "[pairs.glass.glass]\nrestitution = 0.5\n",
+            "pairs.glass.glass",
+            "one material",
+            "s.toml:19:",
+        ),
+        (
+            "[pairs.glass.steel]\nrestitution = 0.5\n[pairs.steel.glass]\nfriction = 0.1\n",
+            "pairs.glass.steel",
+            "given twice",
+            "s.toml:19:",
+        ),
+        (
+            "[pairs.glass.steel]\nrestitution = 0.0\n",
+            "pairs.glass.steel.restitution",
+            "(0, 1]",
+            "s.toml:20:",
+        ),
+        (
+            "[pairs.glass.steel]\nrestitution = 1.5\n",
+            "pairs.glass.steel.restitution",
+            "(0, 1]",
+            "s.toml:20:",
+        ),
+        (
+            "[pairs.glass.steel]\nfriction = -0.1\n",
+            "pairs.glass.steel.friction",
+            "≥ 0",
+            "s.toml:20:",
+        ),
+        (
+            "[pairs.glass.steel]\nrolling_friction = nan\n",
+            "pairs.glass.steel.rolling_friction",
+            "≥ 0",
+            "s.toml:20:",
+        ),
+        (
+            "[pairs.glass.steel]\nrestitutoin = 0.5\n",
+            "restitutoin",
+            "unknown",
+            "s.toml:20:",
+        ),
+    ] {
+        let e = load_err(&scenario(extra), &[]);
+        assert!(
+            e.contains(key) && e.contains(why) && e.contains(line),
+            "{extra}: {e}"
+        );
+    }
+    // At the edges of their ranges they load.
+    for extra in [
+        "[pairs.glass.steel]\nrestitution = 1.0\nfriction = 0.0\nrolling_friction = 0.0\n",
+        "[pairs.glass.steel]\n",
+    ] {
+        cannonball::scenario::load_str(&scenario(extra), std::path::Path::new("s.toml"), &[])
+            .unwrap();
+    }
+    // Under the linear law, which reads no materials.
+    let e = load_err(
+        &scenario("[pairs.glass.steel]\nrestitution = 0.5\n")
+            .replace("normal = \"hertz\"", "normal = \"hooke\""),
+        &[],
+    );
+    assert!(
+        e.contains("pairs.glass.steel") && e.contains("only the Hertz law"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_sweep_over_a_pairs_value_settles_again_only_where_the_settle_has_that_pair() {
+    // Glass beads, a glass box, a steel ball: the steel–glass pair is the
+    // ball's alone, so its sweep shares one bed; in a steel box the beads
+    // settle against it, one bed per value.
+    for (box_material, beds) in [("glass", 1), ("steel", 2)] {
+        let text = scenario(
+            "[pairs.glass.steel]\nrestitution = 0.5\n[sweep]\n\"pairs.glass.steel.restitution\" = [0.4, 0.6]\n",
+        )
+        .replace(
+            "[box]\nmaterial = \"glass\"",
+            &format!("[box]\nmaterial = \"{box_material}\""),
+        );
+        let sc =
+            cannonball::scenario::load_str(&text, std::path::Path::new("s.toml"), &[]).unwrap();
+        let plan = cannonball::plan::expand(&sc).unwrap();
+        let e: Vec<_> = plan
+            .runs
+            .iter()
+            .map(|r| {
+                cannonball::engine::world::Model::from_params(&r.params)
+                    .ball_bead
+                    .gamma
+            })
+            .collect();
+        assert_eq!(e, [hertz_damping(0.4, false), hertz_damping(0.6, false)]);
+        assert_eq!(plan.beds(), beds, "box of {box_material}");
+    }
+}

@@ -197,7 +197,7 @@ fn a_resting_sphere_nudged_below_the_cap_rocks_at_mindlins_tangential_frequency(
 /// power is never negative.
 #[test]
 fn the_mindlin_spring_never_makes_energy_as_the_overlap_changes() {
-    let pair = hertz_pair(&GLASS, &GLASS, false);
+    let pair = hertz_pair(&GLASS, &GLASS, None, false);
     let (r_eff, m_eff) = (0.25 * D, 0.5 * bead_mass());
     let c: PairCoef = Hertz::of_contact(&pair, r_eff, m_eff);
     let dt = 1e-6;

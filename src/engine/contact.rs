@@ -5,7 +5,7 @@
 use std::f64::consts::PI;
 
 use super::V3;
-use crate::scenario::params::{MaterialSpec, PairParams};
+use crate::scenario::params::{MaterialSpec, PairParams, PairSpec};
 
 /// Coefficients of one material pair, as used by the kernels.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -155,16 +155,27 @@ pub fn reduced_shear_modulus(a: &MaterialSpec, b: &MaterialSpec) -> f64 {
 }
 
 /// The Hertz coefficients of a material pair: (4/3) E*, the dashpot's ĉ
-/// for the pair's restitution √(e₁ e₂) (the clamp changes it: the contact
-/// then ends where the force does), 8 G* (Mindlin's k_t = 8 G* √(R* ξ)),
-/// μ = √(μ₁ μ₂).
-pub fn hertz_pair(a: &MaterialSpec, b: &MaterialSpec, clamp: bool) -> PairCoef {
+/// for the pair's restitution (the clamp changes it: the contact then ends
+/// where the force does), 8 G* (Mindlin's k_t = 8 G* √(R* ξ)), μ and μ_r.
+/// The restitution, μ and μ_r are those `given` for the pair
+/// (`[pairs.a.b]`), else mixed: √(e₁ e₂), √(μ₁ μ₂), √(μ_r1 μ_r2).
+pub fn hertz_pair(
+    a: &MaterialSpec,
+    b: &MaterialSpec,
+    given: Option<&PairSpec>,
+    clamp: bool,
+) -> PairCoef {
+    let g = given.copied().unwrap_or_default();
+    let mix = |x: f64, y: f64| (x * y).sqrt();
+    let e = g.restitution.unwrap_or(mix(a.restitution, b.restitution));
     PairCoef {
         kn: 4.0 / 3.0 * reduced_modulus(a, b),
         kt: 8.0 * reduced_shear_modulus(a, b),
-        gamma: hertz_damping((a.restitution * b.restitution).sqrt(), clamp),
-        mu: (a.friction * b.friction).sqrt(),
-        mu_r: (a.rolling_friction * b.rolling_friction).sqrt(),
+        gamma: hertz_damping(e, clamp),
+        mu: g.friction.unwrap_or(mix(a.friction, b.friction)),
+        mu_r: g
+            .rolling_friction
+            .unwrap_or(mix(a.rolling_friction, b.rolling_friction)),
     }
 }
 

@@ -74,9 +74,9 @@ impl Model {
             // Each pair from its two materials (validated: every body the
             // scene has names one; a pair that cannot occur takes the
             // bed's, unused).
-            let of = |name: &Option<String>| {
-                name.as_ref()
-                    .or(p.bed.material.as_ref())
+            let name = |n: &Option<String>| n.as_ref().or(p.bed.material.as_ref()).cloned();
+            let spec = |n: &Option<String>| {
+                n.as_ref()
                     .and_then(|n| p.materials.get(n))
                     .copied()
                     .unwrap_or(crate::scenario::params::MaterialSpec {
@@ -89,16 +89,26 @@ impl Model {
                     })
             };
             let (bed, wall, lb) = (
-                of(&p.bed.material),
-                of(&p.container.material),
-                of(&p.ball.material),
+                name(&p.bed.material),
+                name(&p.container.material),
+                name(&p.ball.material),
             );
-            let clamp = p.contact.clamp;
+            // A pair's explicit values ([pairs.a.b]), where given.
+            let pair = |a: &Option<String>, b: &Option<String>| {
+                hertz_pair(
+                    &spec(a),
+                    &spec(b),
+                    a.as_ref()
+                        .zip(b.as_ref())
+                        .and_then(|(a, b)| p.pair_spec(a, b)),
+                    p.contact.clamp,
+                )
+            };
             coef = [
-                hertz_pair(&bed, &bed, clamp),
-                hertz_pair(&bed, &wall, clamp),
-                hertz_pair(&lb, &bed, clamp),
-                hertz_pair(&lb, &wall, clamp),
+                pair(&bed, &bed),
+                pair(&bed, &wall),
+                pair(&lb, &bed),
+                pair(&lb, &wall),
             ];
         }
         let (ball_bead, study) = match p.profile {

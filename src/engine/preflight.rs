@@ -870,7 +870,7 @@ impl fmt::Display for Preflight {
         if self.rows.iter().any(|r| r.rayleigh_time.is_some()) {
             writeln!(
                 f,
-                "Hertz: ω0, ζ and the limit at each contact's largest overlap (its stiffest); t_c and ξmax Hertz's at v, e the materials'"
+                "Hertz: ω0, ζ and the limit at each contact's largest overlap (its stiffest); t_c and ξmax Hertz's at v, e the pair's ([pairs], else the materials' mixed)"
             )?;
             for r in &self.rows {
                 if let Some(t) = r.rayleigh_time {

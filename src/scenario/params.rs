@@ -62,6 +62,11 @@ pub struct Params {
     /// materials are those they always had.
     #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
     pub materials: std::collections::BTreeMap<String, MaterialSpec>,
+    /// Values of a pair of unlike materials given in place of their mixing
+    /// rules (`[pairs.glass.steel]`, either order, once: [`PairSpec`]).
+    /// Not written when empty, so the run ids of scenes without it stay.
+    #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub pairs: std::collections::BTreeMap<String, std::collections::BTreeMap<String, PairSpec>>,
 }
 
 impl Default for Params {
@@ -86,6 +91,7 @@ impl Default for Params {
             bodies: Vec::new(),
             probe: Probe::default(),
             materials: Default::default(),
+            pairs: Default::default(),
         }
     }
 }
@@ -672,6 +678,35 @@ pub struct MaterialSpec {
     /// and those keys may not be given values of their own.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub density: Option<f64>,
+}
+
+/// The values of one pair of unlike materials (`[pairs.<a>.<b>]`, read by
+/// the Hertz law), each in place of the mixing rule of [`MaterialSpec`]:
+/// the pair's restitution, friction and rolling friction as measured on
+/// the pair itself (a steel ball dropped on glass), where the geometric
+/// means of the two materials' own values are only a convention. A value
+/// not given is mixed as before.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PairSpec {
+    /// Restitution e of the pair's head-on impact, in (0, 1].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub restitution: Option<f64>,
+    /// Friction coefficient μ of the pair, ≥ 0.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub friction: Option<f64>,
+    /// Rolling friction coefficient μ_r of the pair, ≥ 0.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rolling_friction: Option<f64>,
+}
+
+impl Params {
+    /// The explicit values of the pair of materials `a` and `b`
+    /// (`[pairs.a.b]` or `[pairs.b.a]`), if given.
+    pub fn pair_spec(&self, a: &str, b: &str) -> Option<&PairSpec> {
+        let of = |x: &str, y: &str| self.pairs.get(x).and_then(|t| t.get(y));
+        of(a, b).or_else(|| of(b, a))
+    }
 }
 
 /// Time-integration scheme (see `engine::integrate` for order, force calls

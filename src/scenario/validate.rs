@@ -383,6 +383,61 @@ pub fn validate(p: &Params) -> Vec<Invalid> {
         );
     }
     let hertz = p.contact.normal == Normal::Hertz;
+    for (a, inner) in &p.pairs {
+        for (b, g) in inner {
+            let key = |k: &str| format!("pairs.{a}.{b}{k}");
+            let known: Vec<&str> = p.materials.keys().map(String::as_str).collect();
+            for n in [a, b] {
+                check(
+                    p.materials.contains_key(n),
+                    &key(""),
+                    format!("{n:?}"),
+                    &format!("names no material of [materials] (there: {known:?})"),
+                );
+            }
+            check(
+                a != b,
+                &key(""),
+                format!("{a:?}"),
+                &format!(
+                    "is a pair of one material: its values are those of [materials.{a}] itself; a [pairs] table gives a pair of unlike materials"
+                ),
+            );
+            check(
+                a >= b || p.pairs.get(b).is_none_or(|t| !t.contains_key(a)),
+                &key(""),
+                format!("{a:?} and {b:?}"),
+                &format!("is given twice, as pairs.{a}.{b} and pairs.{b}.{a}: give the pair once"),
+            );
+            check(
+                hertz,
+                &key(""),
+                format!("{a:?} and {b:?}"),
+                "gives a pair of materials, which only the Hertz law reads: set contact.normal = \"hertz\"",
+            );
+            if let Some(e) = g.restitution {
+                check(
+                    e > 0.0 && e <= 1.0,
+                    &key(".restitution"),
+                    e.to_string(),
+                    "must be in (0, 1]",
+                );
+            }
+            for (k, v) in [
+                ("friction", g.friction),
+                ("rolling_friction", g.rolling_friction),
+            ] {
+                if let Some(v) = v {
+                    check(
+                        v >= 0.0 && v.is_finite(),
+                        &key(&format!(".{k}")),
+                        v.to_string(),
+                        "must be ≥ 0 and finite",
+                    );
+                }
+            }
+        }
+    }
     // Which bodies the scene has, and so which materials it must name.
     let named = [
         ("bed.material", &p.bed.material, true, "the beads"),
