@@ -1196,3 +1196,162 @@ sample_every = 5e-4
         assert!(!svg.contains(&mid.to_string()), "{f} prints {mid}");
     }
 }
+
+/// The tables of a page section from `from` to the next `<h2`: each table
+/// its data rows (`<tr><td>…`), each row its cells' text.
+fn section_tables(html: &str, from: &str) -> Vec<Vec<Vec<String>>> {
+    let at = html
+        .find(from)
+        .unwrap_or_else(|| panic!("no {from:?} on the page"));
+    let rest = &html[at + from.len()..];
+    let section = &rest[..rest.find("<h2").unwrap_or(rest.len())];
+    section
+        .split("<table>")
+        .skip(1)
+        .map(|t| {
+            let t = &t[..t.find("</table>").expect("the table ends")];
+            t.split("<tr>")
+                .filter(|r| r.starts_with("<td>"))
+                .map(|r| {
+                    r.split("</td>")
+                        .map(|c| c.trim().trim_start_matches("<td>").to_string())
+                        .filter(|c| !c.starts_with("</tr>") && !c.is_empty())
+                        .collect()
+                })
+                .collect()
+        })
+        .collect()
+}
+
+#[test]
+fn the_work_precision_section_of_real_probe_runs_holds_their_errors_orders_and_cheapest() {
+    // A probe sweep of two schemes over two decades of dt, two seeded
+    // repetitions, run for real; the section's numbers are checked against
+    // the runs' stored meta.json, its orders against a fit made here, and
+    // its cheapest scheme against its own numbers. Physics: the contact
+    // switches on inside a step, so the restitution is first order in dt
+    // for every scheme (docs/numerics.md).
+    let scratch = tmp_dir("wp");
+    let text = r#"
+name = "wp"
+repetitions = 2
+[probe]
+collision = true
+speed = 1.0
+gap = 1e-4
+[stop]
+max_time = 0.01
+[output]
+sample_every = 1e-3
+[sweep]
+"integrator.scheme" = ["beeman", "verlet"]
+"integrator.dt_limit_fraction" = { logspace = [0.3, 0.003, 5] }
+"#;
+    let sc = cannonball::scenario::load_str(text, Path::new("wp.toml"), &[]).unwrap();
+    let plan = cannonball::plan::expand(&sc).unwrap();
+    assert_eq!(plan.runs.len(), 20);
+    let root = scratch.join("reports");
+    let s = cannonball::exec::sweep(
+        &plan,
+        &root,
+        &cannonball::exec::SweepOpts {
+            threads: 2,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!(s.ok(), "{s:?}");
+    let sweep = root.join("wp");
+    report::build_report(&sweep).unwrap();
+    // The stored errors, (scheme, dt) → restitution errors of the seeds.
+    let mut stored: std::collections::BTreeMap<(String, u64), Vec<f64>> = Default::default();
+    for e in std::fs::read_dir(sweep.join("runs")).unwrap() {
+        let e = e.unwrap();
+        let meta: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(e.path().join("meta.json")).unwrap())
+                .unwrap();
+        assert_eq!(meta["status"], "done", "{}", e.path().display());
+        let c = &meta["collision"];
+        let (got, exact) = (
+            c["restitution"].as_f64().unwrap(),
+            c["restitution_exact"].as_f64().unwrap(),
+        );
+        let p = cannonball::store::schema::read_config(&e.path()).unwrap();
+        let dt = c["dt"].as_f64().unwrap();
+        assert_eq!(dt, p.integrator.dt);
+        stored
+            .entry((p.integrator.scheme.name().to_string(), dt.to_bits()))
+            .or_default()
+            .push(((got - exact) / exact).abs());
+    }
+    assert_eq!(stored.len(), 10);
+    let html = std::fs::read_to_string(sweep.join("index.html")).unwrap();
+    let tables = section_tables(&html, "<h2 id=\"work-precision\">");
+    // Orders, then per measure its numbers and its cheapest schemes.
+    assert_eq!(tables.len(), 1 + 2 * 3, "{tables:?}");
+    let (orders, numbers, cheapest) = (&tables[0], &tables[1], &tables[2]);
+    // The restitution's numbers: a row per (scheme, dt), the mean of the
+    // two stored errors.
+    assert_eq!(numbers.len(), 10, "{numbers:?}");
+    let mut fit: std::collections::BTreeMap<String, Vec<(f64, f64)>> = Default::default();
+    for row in numbers {
+        let (scheme, dt, err, n) = (&row[0], &row[1], &row[2], &row[4]);
+        let dt: f64 = dt.parse().unwrap();
+        let (_, errs) = stored
+            .iter()
+            .find(|((s, b), _)| s == scheme && common::rel(f64::from_bits(*b), dt) < 1e-3)
+            .unwrap_or_else(|| panic!("no stored run of {row:?}"));
+        assert_eq!(n, "2");
+        let mean = errs.iter().sum::<f64>() / errs.len() as f64;
+        assert_eq!(*err, format!("{mean:.3e}"), "{row:?}");
+        fit.entry(scheme.clone())
+            .or_default()
+            .push((dt.log10(), mean.log10()));
+    }
+    for scheme in ["beeman", "verlet"] {
+        // Least squares of log error on log dt, made here.
+        let pts = &fit[scheme];
+        let n = pts.len() as f64;
+        let (mx, my) = (
+            pts.iter().map(|p| p.0).sum::<f64>() / n,
+            pts.iter().map(|p| p.1).sum::<f64>() / n,
+        );
+        let slope = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum::<f64>()
+            / pts.iter().map(|p| (p.0 - mx).powi(2)).sum::<f64>();
+        let row = orders
+            .iter()
+            .find(|r| r[0] == "restitution" && r[1] == scheme)
+            .unwrap_or_else(|| panic!("no order of {scheme}: {orders:?}"));
+        let page: f64 = row[2].parse().unwrap();
+        println!("{scheme}: restitution order {page} (fit here {slope:.3})");
+        assert!((page - slope).abs() < 0.006, "{row:?} against {slope}");
+        assert_eq!(row[4], "5", "{row:?}");
+        assert!((0.7..1.5).contains(&page), "{scheme}: order {page}");
+    }
+    // The cheapest scheme at each error level: the shortest wall time among
+    // the numbers' points at or below it.
+    assert!(!cheapest.is_empty());
+    for row in cheapest {
+        let level: f64 = row[0].parse().unwrap();
+        let best = numbers
+            .iter()
+            .filter(|r| r[2].parse::<f64>().unwrap() <= level)
+            .min_by(|a, b| {
+                let w = |r: &Vec<String>| r[3].parse::<f64>().unwrap();
+                w(a).total_cmp(&w(b))
+            })
+            .unwrap();
+        assert_eq!(
+            (&row[1], &row[2], &row[3]),
+            (&best[0], &best[1], &best[3]),
+            "{row:?}"
+        );
+    }
+    // Each measure's figure is on the page and is an SVG.
+    for k in 0..3 {
+        let f = format!("fig/wp_{k}.svg");
+        assert!(html.contains(&f), "{f}");
+        let svg = std::fs::read_to_string(sweep.join(&f)).unwrap();
+        assert!(svg.contains("<svg"), "{f}");
+    }
+}
