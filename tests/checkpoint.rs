@@ -151,6 +151,36 @@ fn resumed_runs_are_bit_identical_for_every_scheme_and_history() {
     }
 }
 
+/// Hertz–Mindlin with the EPSD rolling spring: two history vectors per
+/// contact (the shear spring's and the rolling spring's), each carried
+/// through the snapshot, a list rebuild and the walls, and the run resumed
+/// bit-identically from the settle and the shot.
+#[test]
+fn resumed_hertz_runs_with_rolling_springs_are_bit_identical() {
+    use cannonball::scenario::params::{MaterialSpec, Normal, Rolling};
+    let mut p = scene(Scheme::Verlet, Tangential::Mindlin);
+    p.contact.normal = Normal::Hertz;
+    p.contact.rolling = Rolling::Epsd;
+    p.materials.insert(
+        "glass".into(),
+        MaterialSpec {
+            youngs_modulus: 5e7,
+            poisson_ratio: 0.22,
+            restitution: 0.5,
+            friction: 0.3,
+            rolling_friction: 0.1,
+            density: None,
+        },
+    );
+    p.bed.material = Some("glass".into());
+    p.container.material = Some("glass".into());
+    p.ball.material = Some("glass".into());
+    let needs = engine::world::Model::from_params(&p).needs();
+    assert_eq!(needs.history_width, 2);
+    check_resume(&p, Phase::Settle, 4500);
+    check_resume(&p, Phase::Shot, 3000);
+}
+
 #[test]
 fn study_code_runs_resume_with_their_stop_window() {
     // The study's stop rule keeps the last `window` kinetic energies. With

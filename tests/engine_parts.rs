@@ -148,38 +148,42 @@ fn the_verlet_list_is_every_pair_within_the_cut_once_with_its_reverse_index() {
     assert!(g.dims.iter().product::<usize>() <= 8 * 300, "{:?}", g.dims);
 }
 
+/// A rebuild carries each surviving pair's history, `hw` vectors of it
+/// (the shear spring, and a rolling spring's: `Tangential::HW`), and
+/// starts new pairs at zero.
 #[test]
 fn a_rebuild_keeps_the_history_of_pairs_that_stay_and_zeroes_new_ones() {
     let skin = 0.002;
-    for n in [400, 60] {
+    for (n, hw) in [(400, 1), (60, 1), (400, 2), (60, 2)] {
         let (x, r) = beads(n, 0.08, 5);
         let mut l = VerletList::new(skin);
         let mut h = Vec::new();
-        l.build(&x, &r, Some(&mut h));
+        l.build(&x, &r, Some((&mut h, hw)));
         // A first build has no old pairs: every value zero.
-        assert_eq!(h.len(), l.pairs());
+        assert_eq!(h.len(), l.pairs() * hw);
         assert!(h.iter().all(|v| *v == V3::zeros()));
-        // Mark each pair's value with its two bodies.
+        // Mark each pair's values with its two bodies and their place.
         let pair_of = |l: &VerletList, k: usize| {
             let i = l.start.partition_point(|&s| s as usize <= k) - 1;
             (i, l.nbr[k] as usize)
         };
+        let mark = |i: usize, j: usize, m: usize| V3::new(i as f64, j as f64, 1.0 + m as f64);
         for (k, v) in h.iter_mut().enumerate() {
-            let (i, j) = pair_of(&l, k);
-            *v = V3::new(i as f64, j as f64, 1.0);
+            let (i, j) = pair_of(&l, k / hw);
+            *v = mark(i, j, k % hw);
         }
         let old: std::collections::HashSet<(usize, usize)> =
             (0..l.pairs()).map(|k| pair_of(&l, k)).collect();
         let mut g = Lcg(11);
         let y: Vec<V3> = x.iter().map(|p| p + g.in_box(-0.003, 0.003)).collect();
-        l.build(&y, &r, Some(&mut h));
+        l.build(&y, &r, Some((&mut h, hw)));
         check_list(&l, &y, &r, skin, "moved");
-        assert_eq!(h.len(), l.pairs());
+        assert_eq!(h.len(), l.pairs() * hw);
         let (mut kept, mut fresh) = (0, 0);
         for (k, v) in h.iter().enumerate() {
-            let (i, j) = pair_of(&l, k);
+            let (i, j) = pair_of(&l, k / hw);
             if old.contains(&(i, j)) {
-                assert_eq!(*v, V3::new(i as f64, j as f64, 1.0), "pair {i}-{j}");
+                assert_eq!(*v, mark(i, j, k % hw), "pair {i}-{j}, vector {}", k % hw);
                 kept += 1;
             } else {
                 assert_eq!(*v, V3::zeros(), "new pair {i}-{j}");
@@ -189,8 +193,8 @@ fn a_rebuild_keeps_the_history_of_pairs_that_stay_and_zeroes_new_ones() {
         assert!(kept > 0 && fresh > 0, "kept {kept}, new {fresh}");
         // Another number of bodies: nothing carries over.
         let (z, rz) = beads(n + 1, 0.08, 5);
-        l.build(&z, &rz, Some(&mut h));
-        assert_eq!(h.len(), l.pairs());
+        l.build(&z, &rz, Some((&mut h, hw)));
+        assert_eq!(h.len(), l.pairs() * hw);
         assert!(h.iter().all(|v| *v == V3::zeros()));
     }
 }

@@ -212,6 +212,7 @@ fn the_mindlin_spring_never_makes_energy_as_the_overlap_changes() {
             &n,
             &vc,
             shear,
+            &mut V3::zeros(),
             dt,
             &V3::zeros(),
             r_eff,
@@ -271,44 +272,57 @@ fn the_mindlin_spring_never_makes_energy_as_the_overlap_changes() {
     assert!(capped > 10, "the cap never held it: {capped}");
 }
 
-/// 64 glass beads with friction dropped into a glass box: the springs'
-/// and dashpots' book closes (residual under 1e-3 of the energy in play),
+/// 64 glass beads with friction dropped into a glass box, without a
+/// rolling law, with the constant torque and with the EPSD spring (its
+/// energy counted as the springs' with Mindlin's): the springs' and
+/// dashpots' book closes (residual under 1e-3 of the energy in play),
 /// friction dissipates beside the dashpots, and nothing is made.
 #[test]
 fn a_frictional_hertz_mindlin_bed_closes_its_energy_book() {
-    let mut p = mindlin(Params::default(), GLASS);
-    p.container.side = 0.04;
-    p.bed.count = 64;
-    p.bed.d_lo = 0.004;
-    p.bed.d_hi = 0.006;
-    p.bed.mass_rule = cannonball::scenario::params::MassRule::Density;
-    p.bed.density = 2500.0;
-    p.ball.enabled = false;
-    p.settle.enabled = false;
-    p.integrator.scheme = Scheme::Verlet;
-    p.integrator.dt = 2e-6;
-    p.stop.min_time = 0.1;
-    p.stop.max_time = 0.1;
-    let mut c = cannonball::engine::run::Collect::default();
-    let (o, _, _) = cannonball::engine::simulate(&p, None, &mut c).unwrap();
-    let shot = o.shot.unwrap();
-    let e = shot.energy;
-    let last = c.samples.last().unwrap().obs;
-    println!(
-        "{:?} {e:?}, {} contacts at the end",
-        shot.reason, last.contacts
-    );
-    use cannonball::engine::StopReason;
-    assert!(
-        matches!(shot.reason, StopReason::TimeLimit | StopReason::Settled),
-        "{:?}",
-        shot.reason
-    );
-    assert!(last.contacts > 50, "{} contacts", last.contacts);
-    assert!(e.dashpot_j > 0.05 * e.available_j, "{e:?}");
-    assert!(e.friction_j > 0.05 * e.available_j, "friction booked {e:?}");
-    assert!(e.max_residual_ratio < 1e-3, "{e:?}");
-    assert!(e.max_gain_ratio < 1e-9, "{e:?}");
+    use cannonball::scenario::params::Rolling;
+    for rolling in [Rolling::None, Rolling::Cdt, Rolling::Epsd] {
+        let m = MaterialSpec {
+            rolling_friction: 0.1,
+            ..GLASS
+        };
+        let mut p = mindlin(Params::default(), m);
+        p.contact.rolling = rolling;
+        p.container.side = 0.04;
+        p.bed.count = 64;
+        p.bed.d_lo = 0.004;
+        p.bed.d_hi = 0.006;
+        p.bed.mass_rule = cannonball::scenario::params::MassRule::Density;
+        p.bed.density = 2500.0;
+        p.ball.enabled = false;
+        p.settle.enabled = false;
+        p.integrator.scheme = Scheme::Verlet;
+        p.integrator.dt = 2e-6;
+        p.stop.min_time = 0.1;
+        p.stop.max_time = 0.1;
+        let mut c = cannonball::engine::run::Collect::default();
+        let (o, _, _) = cannonball::engine::simulate(&p, None, &mut c).unwrap();
+        let shot = o.shot.unwrap();
+        let e = shot.energy;
+        let last = c.samples.last().unwrap().obs;
+        println!(
+            "{rolling:?}: {:?} {e:?}, {} contacts at the end",
+            shot.reason, last.contacts
+        );
+        use cannonball::engine::StopReason;
+        assert!(
+            matches!(shot.reason, StopReason::TimeLimit | StopReason::Settled),
+            "{rolling:?}: {:?}",
+            shot.reason
+        );
+        assert!(last.contacts > 50, "{} contacts", last.contacts);
+        assert!(e.dashpot_j > 0.05 * e.available_j, "{rolling:?}: {e:?}");
+        assert!(
+            e.friction_j > 0.05 * e.available_j,
+            "{rolling:?}: friction booked {e:?}"
+        );
+        assert!(e.max_residual_ratio < 1e-3, "{rolling:?}: {e:?}");
+        assert!(e.max_gain_ratio < 1e-9, "{rolling:?}: {e:?}");
+    }
 }
 
 /// A glass bed above the serial threshold (1500 beads: the parallel region,
@@ -320,6 +334,7 @@ fn hertz_mindlin_runs_are_bit_identical_at_one_two_and_three_threads() {
     for rolling in [
         cannonball::scenario::params::Rolling::None,
         cannonball::scenario::params::Rolling::Cdt,
+        cannonball::scenario::params::Rolling::Epsd,
     ] {
         let mut p = mindlin(
             Params::default(),
@@ -492,8 +507,11 @@ fn mindlins_tangential_mode_sets_the_step_and_the_preflight_says_so() {
 /// A bead rolling on the floor at v₀ (ω r = v₀) under the constant
 /// directional torque μ_r R |F_n| (R* = R at a plane): m a = F_f and
 /// I α = −R F_f − μ_r R m g give a = −(5/7) μ_r g, so it stops after
-/// t_s = 7 v₀ / (5 μ_r g) and stays stopped. Without the rolling law (or
-/// at μ_r = 0) it rolls on at v₀.
+/// t_s = 7 v₀ / (5 μ_r g) and stays stopped. The EPSD spring slides at
+/// that couple too, so stops the bead at the same time; then it rocks on
+/// the energy its spring held, at most R M²/(2 k_r) worth: a speed of
+/// R μ_r R m g / √(k_r I_c) (I_c = 7/5 m R², k_r = 2.25 (m g/ξ) μ_r² R²).
+/// Without the rolling law (or at μ_r = 0) it rolls on at v₀.
 #[test]
 fn a_rolling_sphere_under_the_constant_torque_stops_at_its_closed_form_time() {
     use cannonball::scenario::params::Rolling;
@@ -504,7 +522,7 @@ fn a_rolling_sphere_under_the_constant_torque_stops_at_its_closed_form_time() {
         ..GLASS
     };
     for scheme in schemes() {
-        for rolling in [Rolling::Cdt, Rolling::None] {
+        for rolling in [Rolling::Cdt, Rolling::Epsd, Rolling::None] {
             let mut p = on_the_floor(m, scheme, 1e-5);
             p.contact.rolling = rolling;
             let xi = static_overlap(&m);
@@ -531,6 +549,22 @@ fn a_rolling_sphere_under_the_constant_torque_stops_at_its_closed_form_time() {
                     assert!(
                         w.beads.w[0].norm() * 0.5 * D < 1e-3 * v0,
                         "{scheme:?}: still spinning"
+                    );
+                }
+                Rolling::Epsd => {
+                    let (r, mb) = (0.5 * D, bead_mass());
+                    let kr = 2.25 * (mb * G / xi) * mu_r * mu_r * r * r;
+                    let rock = r * mu_r * r * mb * G / (kr * 1.4 * mb * r * r).sqrt();
+                    println!("  rocking bound {rock:.3e} m/s");
+                    assert!(rel(half, 0.5 * v0) < 0.01, "{scheme:?}: {half} at t_s/2");
+                    assert!(
+                        end.abs() <= 1.02 * rock && rock < 0.05 * v0,
+                        "{scheme:?}: {end} at 1.3 t_s, rocking bound {rock}"
+                    );
+                    assert!(
+                        w.beads.w[0].norm() * r <= 1.02 * rock,
+                        "{scheme:?}: spin {}",
+                        w.beads.w[0].norm()
                     );
                 }
                 Rolling::None => {
@@ -573,7 +607,13 @@ fn the_rolling_couple_is_equal_and_opposite_on_unequal_bodies() {
         }
         l
     };
-    for with_ball in [false, true] {
+    for (rolling, with_ball) in [
+        (Rolling::Cdt, false),
+        (Rolling::Cdt, true),
+        (Rolling::Epsd, false),
+        (Rolling::Epsd, true),
+    ] {
+        p.contact.rolling = rolling;
         let mut a = bead(0, [0.0, 0.0, 0.0], [0.5, 0.0, 0.0], d1, mass(d1));
         a.omega = V3::new(80.0, 300.0, 0.0);
         let mut b = bead(
@@ -604,19 +644,236 @@ fn the_rolling_couple_is_equal_and_opposite_on_unequal_bodies() {
                 w.beads.w[1]
             };
         println!(
-            "ball {with_ball}: Σ I ω {l0:?} -> {l1:?}; relative spin {:.3} -> {:.3}",
+            "{rolling:?}, ball {with_ball}: Σ I ω {l0:?} -> {l1:?}; relative spin {:.3} -> {:.3}",
             rel0.norm(),
             rel1.norm()
         );
         assert!(
             (l1 - l0).norm() < 1e-12 * l0.norm(),
-            "ball {with_ball}: {l0:?} -> {l1:?}"
+            "{rolling:?}, ball {with_ball}: {l0:?} -> {l1:?}"
         );
         assert!(
             rel1.y.abs() < 0.99 * rel0.y.abs(),
-            "ball {with_ball}: the couple did nothing"
+            "{rolling:?}, ball {with_ball}: the couple did nothing"
         );
         // The twist about the normal (x) is not rolling: untouched.
         assert_eq!(rel1.x, rel0.x);
     }
+}
+
+/// The EPSD spring of one glass–glass contact (R*, m* of two 5 mm beads,
+/// at rest against each other but for a relative spin about y): below the
+/// cap its couple grows by k_r ω dt a step, k_r = 2.25 K √ξ μ_r² R*²
+/// (computed here from E, ν, R), opposite the spin; driven on it stops at
+/// μ_r R* F_n; then the overlap falls to a hundredth and comes back with
+/// no spin: the spring's energy |M|² / (2 k_r) never grows, the power the
+/// contact books as dissipated is never negative, and the couple follows
+/// k_r down (M ∝ k_r while unloading, held while loading).
+#[test]
+fn the_epsd_spring_steps_at_its_stiffness_caps_at_the_cdt_couple_and_never_makes_energy() {
+    use cannonball::engine::contact::{Epsd, Rolled};
+    type Law = Rolled<MindlinTangential, Epsd>;
+    let m = MaterialSpec {
+        rolling_friction: 0.1,
+        ..GLASS
+    };
+    let pair = hertz_pair(&m, &m, None, false);
+    let (r_eff, m_eff) = (0.25 * D, 0.5 * bead_mass());
+    let c: PairCoef = Hertz::of_contact(&pair, r_eff, m_eff);
+    let (e_star, _) = reduced(&m);
+    // Two beads: E* = E / (2 (1 − ν²)) as against a plane of the same.
+    let k_hertz = 4.0 / 3.0 * e_star * r_eff.sqrt();
+    let dt = 1e-6;
+    let n = V3::new(0.0, 0.0, 1.0);
+    let (mut shear, mut roll) = (V3::zeros(), V3::zeros());
+    let step = |xi: f64, then: f64, w: f64, shear: &mut V3, roll: &mut V3| {
+        contact_parts_then::<Hertz, Law, false, false>(
+            &c,
+            xi,
+            then,
+            &n,
+            &V3::zeros(),
+            shear,
+            roll,
+            dt,
+            &V3::new(0.0, w, 0.0),
+            r_eff,
+        )
+    };
+    let xi0: f64 = 1e-5;
+    let kr = 2.25 * k_hertz * xi0.sqrt() * 0.01 * r_eff * r_eff;
+    let cap = 0.1 * r_eff * k_hertz * xi0.powf(1.5);
+    let w = 1.0;
+    for _ in 0..10 {
+        step(xi0, xi0, w, &mut shear, &mut roll);
+    }
+    assert!(
+        rel(roll.y, -10.0 * kr * w * dt) < 1e-12 && roll.x == 0.0 && roll.z == 0.0,
+        "{roll:?}, want {:e} along −y",
+        10.0 * kr * w * dt
+    );
+    assert!(
+        10.0 * kr * w * dt < 0.5 * cap,
+        "the test must start below the cap"
+    );
+    let mut k = step(xi0, xi0, w, &mut shear, &mut roll);
+    for _ in 0..100_000 {
+        k = step(xi0, xi0, w, &mut shear, &mut roll);
+    }
+    assert!(
+        rel(k.rolling.norm(), cap) < 1e-12,
+        "{:?} want {cap}",
+        k.rolling
+    );
+    assert!(rel(roll.norm(), cap) < 1e-12);
+    // Sliding at the cap: all of the couple's work is dissipated.
+    assert!(
+        rel(k.tangential_power, cap * w) < 1e-9,
+        "{}",
+        k.tangential_power
+    );
+    // A fresh spring below the cap, then unloaded to ξ₀/2 and back.
+    roll = V3::zeros();
+    for _ in 0..10 {
+        step(xi0, xi0, w, &mut shear, &mut roll);
+    }
+    let held = roll;
+    let energy = |xi: f64, m: &V3| 0.5 * m.norm_squared() / (kr * (xi / xi0).sqrt());
+    let mut u = energy(xi0, &roll);
+    let mut xi = xi0;
+    let mut lowest = roll.norm();
+    for s in 1..=200 {
+        let next = xi0 * (1.0 - 0.5 * (s as f64 / 200.0 * std::f64::consts::PI).sin());
+        let k = step(next, xi, 0.0, &mut shear, &mut roll);
+        let u_next = energy(next, &roll);
+        assert!(
+            u_next <= u * (1.0 + 1e-12),
+            "energy grew {u} -> {u_next} at ξ {next:e}"
+        );
+        assert!(
+            k.tangential_power >= -1e-12 * u / dt,
+            "power {}",
+            k.tangential_power
+        );
+        lowest = lowest.min(roll.norm());
+        (u, xi) = (u_next, next);
+    }
+    // Down to ξ₀/2 the couple scaled with k_r ∝ √ξ (the steps telescope),
+    // and on the way up it was held: √½ of where it started, both.
+    assert!(
+        rel(lowest, 0.5f64.sqrt() * held.norm()) < 1e-9,
+        "{lowest:e} from {:e}",
+        held.norm()
+    );
+    assert!(
+        rel(roll.norm(), 0.5f64.sqrt() * held.norm()) < 1e-9,
+        "{roll:?} from {held:?}"
+    );
+}
+
+/// A bead resting on the floor, rolled gently (ω r = v₀) under the EPSD
+/// spring: below its cap the spring k_r = 2.25 k_n μ_r² R² (k_n = m g / ξ
+/// at rest, the Hertz secant) turns it back, and it rocks about its
+/// contact point (friction sticks) at Ω = √(k_r / I_c), I_c = (7/5) m R²:
+/// a period computed from E, ν, R, m, μ_r and g alone. Under the constant
+/// torque the same bead stops and stays stopped: no rocking.
+#[test]
+fn a_resting_sphere_rolled_below_the_rolling_cap_rocks_at_the_epsd_frequency() {
+    use cannonball::scenario::params::Rolling;
+    let mu_r = 0.1;
+    let m = MaterialSpec {
+        rolling_friction: mu_r,
+        ..GLASS
+    };
+    let xi = static_overlap(&m);
+    let r = 0.5 * D;
+    let kr = 2.25 * (bead_mass() * G / xi) * mu_r * mu_r * r * r;
+    let omega = (kr / (1.4 * bead_mass() * r * r)).sqrt();
+    let period = 2.0 * std::f64::consts::PI / omega;
+    // The spring's largest couple √(k_r I_c) ω₀: a third of the cap
+    // μ_r R m g.
+    let w0 = 0.3 * mu_r * r * bead_mass() * G / (kr * 1.4 * bead_mass() * r * r).sqrt();
+    for scheme in schemes() {
+        for rolling in [Rolling::Epsd, Rolling::Cdt] {
+            let mut p = on_the_floor(m, scheme, 1e-5);
+            p.contact.rolling = rolling;
+            let mut b = bead(0, [0.0, 0.0, r - xi], [w0 * r, 0.0, 0.0], D, bead_mass());
+            b.omega = V3::new(0.0, w0, 0.0);
+            let mut w = world(&p, &[b]);
+            let steps = (3.2 * period / p.integrator.dt) as usize;
+            let (mut crossings, mut prev) = (Vec::new(), (0.0, w0));
+            let mut top = 0.0f64;
+            for k in 1..=steps {
+                w.step();
+                let (t, s) = (k as f64 * p.integrator.dt, w.beads.w[0].y);
+                if (prev.1 > 0.0) != (s > 0.0) {
+                    crossings.push(prev.0 + (t - prev.0) * prev.1 / (prev.1 - s));
+                }
+                if !crossings.is_empty() {
+                    top = top.max(s.abs());
+                }
+                prev = (t, s);
+            }
+            println!(
+                "{scheme:?} {rolling:?}: {} spin reversals, largest spin after the first {top:.3e} (ω0 {w0:.3e}); period {period:.4e} s",
+                crossings.len()
+            );
+            match rolling {
+                Rolling::Epsd => {
+                    assert!(crossings.len() >= 6, "{scheme:?}: {crossings:?}");
+                    let n = (crossings.len() - 1) / 2 * 2;
+                    let measured = 2.0 * (crossings[n] - crossings[0]) / n as f64;
+                    println!("  measured {measured:.4e} s");
+                    assert!(
+                        rel(measured, period) < 0.01,
+                        "{scheme:?}: period {measured}, want {period}"
+                    );
+                    // Rocking, not stopped: the swing is kept to a tenth.
+                    assert!(top > 0.9 * w0, "{scheme:?}: swing {top} of {w0}");
+                }
+                Rolling::None => unreachable!(),
+                Rolling::Cdt => {
+                    // Stopped within 7 v₀ / (5 μ_r g), then only the
+                    // chatter: a few of the couple's steps μ_r R m g dt / I
+                    // in spin (the floor's friction passes some back; Gear's
+                    // corrector overshoots most), never the swing back.
+                    let chatter =
+                        mu_r * r * bead_mass() * G * p.integrator.dt / (0.4 * bead_mass() * r * r);
+                    assert!(
+                        top <= 0.2 * w0,
+                        "{scheme:?}: spin {top} after stopping (chatter {chatter}, ω0 {w0})"
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// What each contact keeps, read from the sub-models' declarations that
+/// size every history buffer: no history under the paper's law, the shear
+/// spring under Coulomb's and Mindlin's (the constant torque needs none),
+/// and the rolling spring beside it only under EPSD.
+#[test]
+fn only_the_epsd_spring_adds_a_history_vector_per_contact() {
+    use cannonball::engine::world::Model;
+    use cannonball::scenario::params::Rolling;
+    let width = |p: &Params| Model::from_params(p).needs().history_width;
+    let mut p = Params::default();
+    assert_eq!(width(&p), 0);
+    p.contact.tangential = Tangential::Coulomb;
+    assert_eq!(width(&p), 1);
+    let mut p = mindlin(
+        Params::default(),
+        MaterialSpec {
+            rolling_friction: 0.1,
+            ..GLASS
+        },
+    );
+    assert_eq!(width(&p), 1);
+    p.contact.rolling = Rolling::Cdt;
+    assert_eq!(width(&p), 1);
+    p.contact.rolling = Rolling::Epsd;
+    assert_eq!(width(&p), 2);
+    p.contact.tangential = Tangential::None;
+    assert_eq!(width(&p), 0, "no history without a tangential spring");
 }

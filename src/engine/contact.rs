@@ -358,12 +358,21 @@ pub trait Tangential: Send + Sync + 'static {
     /// A rolling law rides with the model ([`Rolled`]): the kernels pass
     /// the relative spin and add its couple ([`Tangential::rolling`]).
     const ROLLING: bool = false;
-    /// The rolling couple on body i (−it on j) of a contact of reduced
-    /// radius `r_eff`, normal force `fn_mag`, normal `n` and relative spin
-    /// `w_rel` = ω_i − ω_j. Called only when [`Tangential::ROLLING`].
+    /// History vectors per contact where [`Tangential::HISTORY`]: the
+    /// shear spring, and a rolling law's spring ([`Rolling::SPRING`]) as
+    /// the second. The world sizes every history buffer by it, so a scene
+    /// without a rolling spring carries none.
+    const HW: usize = 1;
+    /// The rolling couple on body i (−it on j) of a contact and the power
+    /// it dissipates: reduced radius `r_eff`, normal force `fn_mag`, the
+    /// normal spring's secant stiffness F_el/ξ now and at the last step
+    /// (`kn_now`, `kn_then`; read by a rolling spring only), normal `n`,
+    /// relative spin `w_rel` = ω_i − ω_j, and the contact's rolling spring
+    /// `spring` (its second history vector, [`Tangential::HW`]). Called
+    /// only when [`Tangential::ROLLING`].
     #[inline(always)]
-    fn rolling(_c: &PairCoef, _r_eff: f64, _fn_mag: f64, _n: &V3, _w_rel: &V3) -> V3 {
-        V3::zeros()
+    fn rolling(_c: &PairCoef, _k: &RollingContact, _spring: &mut V3, _dt: f64) -> (V3, f64) {
+        (V3::zeros(), 0.0)
     }
     /// Tangential force on body i, and the power it dissipates [W] (energy
     /// stored in a history spring is not dissipated). `vc` is the relative
@@ -563,12 +572,40 @@ pub fn mindlin_energy(c: &PairCoef, xi: f64, f: &V3) -> f64 {
     }
 }
 
+/// What a rolling law reads of one contact ([`Tangential::rolling`]).
+#[derive(Debug, Clone, Copy)]
+pub struct RollingContact {
+    /// R* of the contact (a body's own radius against a wall).
+    pub r_eff: f64,
+    /// The normal force (positive = repulsive).
+    pub fn_mag: f64,
+    /// The normal spring's secant stiffness F_el / ξ now, and where the
+    /// contact's history was last written (0 at its first step): read by
+    /// a rolling spring ([`Rolling::SPRING`]) only.
+    pub kn_now: f64,
+    pub kn_then: f64,
+    /// The contact normal (from j to i).
+    pub n: V3,
+    /// ω_i − ω_j.
+    pub w_rel: V3,
+}
+
 /// A rolling-resistance law (`contact.rolling`), its own slot: chosen once
 /// and carried by the tangential law it rides with ([`Rolled`]), so that a
 /// scene without one compiles to the code it ran before.
 pub trait Rolling: Send + Sync + 'static {
-    /// The couple on body i (see [`Tangential::rolling`]).
-    fn couple(c: &PairCoef, r_eff: f64, fn_mag: f64, n: &V3, w_rel: &V3) -> V3;
+    /// The law keeps a spring per contact (the contact's second history
+    /// vector, [`Tangential::HW`]).
+    const SPRING: bool = false;
+    /// The couple on body i and its dissipated power (see
+    /// [`Tangential::rolling`]).
+    fn couple(c: &PairCoef, k: &RollingContact, spring: &mut V3, dt: f64) -> (V3, f64);
+}
+
+/// The relative rolling spin: ω_i − ω_j less its twist about n.
+#[inline(always)]
+fn rolling_spin(k: &RollingContact) -> V3 {
+    k.w_rel - k.n * k.w_rel.dot(&k.n)
 }
 
 /// The constant directional torque (CDT, LIGGGHTS's `rolling_friction
@@ -577,20 +614,85 @@ pub trait Rolling: Send + Sync + 'static {
 /// the bodies roll, so a sphere rolling on a plane decelerates at
 /// (5/7) μ_r g and stops; at rest the couple flips with the spin's
 /// round-off sign step by step (the known chatter of the model, of
-/// amplitude μ_r R* |F_n| dt / I in spin), which an elastic–plastic
-/// spring (EPSD) would hold instead.
+/// amplitude μ_r R* |F_n| dt / I in spin), which the elastic–plastic
+/// spring ([`Epsd`]) holds instead.
 pub struct Cdt;
 impl Rolling for Cdt {
     #[inline(always)]
-    fn couple(c: &PairCoef, r_eff: f64, fn_mag: f64, n: &V3, w_rel: &V3) -> V3 {
-        let w = w_rel - n * w_rel.dot(n);
+    fn couple(c: &PairCoef, k: &RollingContact, _: &mut V3, _: f64) -> (V3, f64) {
+        let w = rolling_spin(k);
         let s = w.norm_squared();
         // No direction at a spin of round-off size.
-        if s > 1e-300 {
-            w * (-c.mu_r * r_eff * fn_mag.abs() / s.sqrt())
+        let m = if s > 1e-300 {
+            w * (-c.mu_r * k.r_eff * k.fn_mag.abs() / s.sqrt())
         } else {
             V3::zeros()
+        };
+        (m, -m.dot(&k.w_rel))
+    }
+}
+
+/// The rolling spring's stiffness of the elastic–plastic model ([`Epsd`])
+/// at a normal secant stiffness `kn` (F_el / ξ): k_r = 2.25 k_n μ_r² R*²
+/// (Ai et al. 2011, after Iwashita and Oda; LIGGGHTS `epsd`).
+#[inline(always)]
+pub fn epsd_stiffness(c: &PairCoef, r_eff: f64, kn: f64) -> f64 {
+    2.25 * kn * c.mu_r * c.mu_r * r_eff * r_eff
+}
+
+/// The energy held by an EPSD rolling spring of couple `m` at rolling
+/// stiffness `kr` ([`epsd_stiffness`]): |M|² / (2 k_r).
+#[inline(always)]
+pub fn epsd_energy(kr: f64, m: &V3) -> f64 {
+    if kr > 0.0 {
+        0.5 * m.norm_squared() / kr
+    } else {
+        0.0
+    }
+}
+
+/// The elastic–plastic spring of Ai et al. (2011, their model C; LIGGGHTS
+/// `rolling_friction epsd`), without its rolling dashpot: a spring of
+/// stiffness k_r = 2.25 k_n μ_r² R*² ([`epsd_stiffness`]) against the
+/// relative rolling rotation, its couple stepped by ΔM = −k_r ω_r dt and
+/// capped at the CDT couple μ_r R* |F_n| (full mobilisation: there it
+/// rolls against the constant torque, as [`Cdt`]). Below the cap a body
+/// at rest holds still where the CDT couple chatters.
+///
+/// The history is the couple, as for Mindlin's spring
+/// ([`MindlinTangential`]) and for the same reason: k_r grows with the
+/// overlap under Hertz (k_n = K √ξ), so a spring stored as an angle would
+/// make energy as the contact loads. Where the contact unloads the couple
+/// is scaled by k_r / k_r,then, so that its energy |M|²/(2 k_r) falls with
+/// k_r and the couple goes to zero with the contact; it is kept in the
+/// current tangent plane. What the spring's energy loses to the normal
+/// motion and the projection is counted as dissipated, with the slider's
+/// work. Ai's viscous rolling dashpot is left out (LIGGGHTS' `epsd2`
+/// leaves it out too): the contact's normal and tangential dashpots damp
+/// a rocking body.
+pub struct Epsd;
+impl Rolling for Epsd {
+    const SPRING: bool = true;
+    #[inline(always)]
+    fn couple(c: &PairCoef, k: &RollingContact, spring: &mut V3, dt: f64) -> (V3, f64) {
+        let w = rolling_spin(k);
+        let kr = epsd_stiffness(c, k.r_eff, k.kn_now);
+        let kr_then = epsd_stiffness(c, k.r_eff, k.kn_then);
+        let m_old = *spring;
+        let u_old = epsd_energy(kr_then, &m_old);
+        let mut m = m_old - k.n * m_old.dot(&k.n);
+        if kr < kr_then {
+            m *= kr / kr_then;
         }
+        m -= w * (kr * dt);
+        let cap = c.mu_r * k.r_eff * k.fn_mag.abs();
+        let m2 = m.norm_squared();
+        if m2 > cap * cap {
+            m *= cap / m2.sqrt();
+        }
+        *spring = m;
+        let u_new = epsd_energy(kr, &m);
+        (m, -m.dot(&k.w_rel) - (u_new - u_old) / dt)
     }
 }
 
@@ -601,8 +703,11 @@ impl<T: Tangential, R: Rolling> Tangential for Rolled<T, R> {
     // Rolling needs spin.
     const ROTATION: bool = true;
     const DISSIPATES: bool = true;
-    const THEN: bool = T::THEN;
+    const THEN: bool = T::THEN || R::SPRING;
     const ROLLING: bool = true;
+    // A rolling spring rides as the second history vector (validated:
+    // with Mindlin's spring, which keeps history).
+    const HW: usize = if R::SPRING { 2 } else { T::HW };
     #[inline(always)]
     fn force(
         c: &PairCoef,
@@ -618,8 +723,8 @@ impl<T: Tangential, R: Rolling> Tangential for Rolled<T, R> {
         T::force(c, xi, xi_then, fn_mag, n, vc, vn, shear, dt)
     }
     #[inline(always)]
-    fn rolling(c: &PairCoef, r_eff: f64, fn_mag: f64, n: &V3, w_rel: &V3) -> V3 {
-        R::couple(c, r_eff, fn_mag, n, w_rel)
+    fn rolling(c: &PairCoef, k: &RollingContact, spring: &mut V3, dt: f64) -> (V3, f64) {
+        R::couple(c, k, spring, dt)
     }
 }
 
@@ -676,12 +781,25 @@ pub fn contact_parts<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bo
     shear: &mut V3,
     dt: f64,
 ) -> ContactForce {
-    contact_parts_then::<N, T, DAMP, CLAMP>(c, xi, xi, n, vc, shear, dt, &V3::zeros(), 0.0)
+    let mut roll = V3::zeros();
+    contact_parts_then::<N, T, DAMP, CLAMP>(
+        c,
+        xi,
+        xi,
+        n,
+        vc,
+        shear,
+        &mut roll,
+        dt,
+        &V3::zeros(),
+        0.0,
+    )
 }
 
 /// [`contact_parts`] with the overlap of the last step, `xi_then`, for
 /// tangential laws that read it ([`Tangential::THEN`]), and the relative
-/// spin ω_i − ω_j and reduced radius of the contact for a rolling law
+/// spin ω_i − ω_j, reduced radius and rolling spring `roll` (the second
+/// history vector, [`Tangential::HW`]) of the contact for a rolling law
 /// ([`Tangential::ROLLING`]; its couple in [`ContactForce::rolling`]).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
@@ -692,6 +810,7 @@ pub fn contact_parts_then<N: Normal, T: Tangential, const DAMP: bool, const CLAM
     n: &V3,
     vc: &V3,
     shear: &mut V3,
+    roll: &mut V3,
     dt: f64,
     w_rel: &V3,
     r_eff: f64,
@@ -723,8 +842,23 @@ pub fn contact_parts_then<N: Normal, T: Tangential, const DAMP: bool, const CLAM
         damp * vn
     };
     let (rolling, pr) = if T::ROLLING {
-        let m = T::rolling(c, r_eff, fn_mag, n, w_rel);
-        (m, -m.dot(w_rel))
+        // A spring's stiffness follows the normal spring's (a secant, as
+        // LIGGGHTS' k_n); none at a contact's first step.
+        let secant = |x: f64| if x > 0.0 { N::elastic(c, x) / x } else { 0.0 };
+        let (kn_now, kn_then) = if T::HW > 1 {
+            (el / xi, secant(xi_then))
+        } else {
+            (0.0, 0.0)
+        };
+        let k = RollingContact {
+            r_eff,
+            fn_mag,
+            kn_now,
+            kn_then,
+            n: *n,
+            w_rel: *w_rel,
+        };
+        T::rolling(c, &k, roll, dt)
     } else {
         (V3::zeros(), 0.0)
     };

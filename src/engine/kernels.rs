@@ -154,8 +154,11 @@ macro_rules! region_body {
         // `World::new` from the same sub-model declarations (T::HISTORY,
         // T::ROTATION, S::HIST, S::SPIN_HIST, dissipation) that guard its use
         // here.
+        // History vectors per contact: the shear spring, then a rolling
+        // spring's (`Tangential::HW`).
+        let hw = T::HW;
         let pair = move |range: Range<usize>| {
-            let mut dummy = V3::zeros();
+            let (mut dummy, mut no_roll) = (V3::zeros(), V3::zeros());
             let (lo, hi) = (range.start, range.end);
             // Bounds the compiler can see: no check per bead below. (A
             // partner j > i may lie past the chunk's beads: its radius is
@@ -209,7 +212,7 @@ macro_rules! region_body {
                                 }
                             }
                             if T::HISTORY && *held & HELD_SHEAR != 0 {
-                                unsafe { *sp.at(k) = V3::zeros() };
+                                unsafe { sp.slice(k * hw, hw) }.fill(V3::zeros());
                             }
                             *held = 0;
                         }
@@ -228,10 +231,12 @@ macro_rules! region_body {
                     if T::ROTATION {
                         vc -= unsafe { *wp.get(i) * ri + *wp.get(j) * rj }.cross(&nrm);
                     }
-                    let shear = if T::HISTORY {
-                        unsafe { sp.at(k) }
+                    let (shear, roll) = if T::HISTORY && hw > 1 {
+                        unsafe { (sp.at(k * hw), sp.at(k * hw + 1)) }
+                    } else if T::HISTORY {
+                        (unsafe { sp.at(k) }, &mut no_roll)
                     } else {
-                        &mut dummy
+                        (&mut dummy, &mut no_roll)
                     };
                     let cc = coef();
                     // The overlap of the last step, for a tangential law
@@ -263,6 +268,7 @@ macro_rules! region_body {
                         &nrm,
                         &vc,
                         shear,
+                        roll,
                         dt,
                         &w_rel,
                         ri * rj / rs,
@@ -337,7 +343,7 @@ macro_rules! region_body {
                                 *cp.at(slot) = 0.0;
                             }
                             if T::HISTORY {
-                                *lsh.at(lb * n + i) = V3::zeros();
+                                lsh.slice((lb * n + i) * hw, hw).fill(V3::zeros());
                             }
                         }
                         continue;
@@ -348,10 +354,13 @@ macro_rules! region_body {
                     if T::ROTATION {
                         vc -= (unsafe { *wp.get(i) } * radius[i] + lg.wp[lb] * rb).cross(&nrm);
                     }
-                    let shear = if T::HISTORY {
-                        unsafe { lsh.at(lb * n + i) }
+                    let h = (lb * n + i) * hw;
+                    let (shear, roll) = if T::HISTORY && hw > 1 {
+                        unsafe { (lsh.at(h), lsh.at(h + 1)) }
+                    } else if T::HISTORY {
+                        (unsafe { lsh.at(h) }, &mut no_roll)
                     } else {
-                        &mut dummy
+                        (&mut dummy, &mut no_roll)
                     };
                     let then = if T::THEN && !$init {
                         gap_then()
@@ -378,6 +387,7 @@ macro_rules! region_body {
                         &nrm,
                         &vc,
                         shear,
+                        roll,
                         dt,
                         &w_rel,
                         radius[i] * rb / rs,
@@ -405,7 +415,7 @@ macro_rules! region_body {
             }
         };
         let gather = move |range: Range<usize>| -> f64 {
-            let mut dummy = [V3::zeros(); 5];
+            let mut dummy = [[V3::zeros(); 5]; 2];
             let mut maxd2 = 0.0f64;
             // Bounds the compiler can see: no check per bead below.
             let e = range.end;
@@ -448,10 +458,11 @@ macro_rules! region_body {
                 // step (near a plane now or then; always on the first).
                 let mut touched = $init;
                 if walls.any() {
+                    // The bead's wall springs: shear, then rolling (`hw`).
                     let shear = if T::HISTORY {
-                        unsafe { wsh.at(i) }
+                        unsafe { wsh.slice(i * hw, hw) }
                     } else {
-                        &mut dummy
+                        &mut dummy[..]
                     };
                     // SAFETY: `wall_near` has a flag per bead whenever there
                     // are walls (marked at every list build).
@@ -488,7 +499,7 @@ macro_rules! region_body {
                             }
                         } else if T::HISTORY {
                             // What `wall_contacts` does for a body near none.
-                            *shear = [V3::zeros(); 5];
+                            shear.fill([V3::zeros(); 5]);
                         }
                     } else {
                         let mask = if walls.near(pos, radius[i]) {
@@ -595,8 +606,11 @@ impl World {
     /// signed zero too: the pair pass writes it back to +0 when apart, as
     /// it always did), e.g. carried over a list build.
     pub(super) fn mark_held_shear(&mut self) {
-        for (t, s) in self.touch.iter_mut().zip(&self.shear) {
-            if (s.x.to_bits() | s.y.to_bits() | s.z.to_bits()) != 0 {
+        let hw = self.needs.history_width.max(1);
+        for (t, h) in self.touch.iter_mut().zip(self.shear.chunks_exact(hw)) {
+            if h.iter()
+                .any(|s| (s.x.to_bits() | s.y.to_bits() | s.z.to_bits()) != 0)
+            {
                 *t |= HELD_SHEAR;
             }
         }

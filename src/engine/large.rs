@@ -99,7 +99,7 @@ impl World {
                 if T::ROTATION {
                     vc -= (lg.wp[b] * rb + lg.wp[b2] * lg.radius[b2]).cross(&nrm);
                 }
-                let mut s = V3::zeros();
+                let (mut s, mut roll) = (V3::zeros(), V3::zeros());
                 let c = if N::PER_CONTACT {
                     let (m1, m2) = (lg.mass[b], lg.mass[b2]);
                     N::of_contact(&c, rb * lg.radius[b2] / rs, m1 * m2 / (m1 + m2))
@@ -118,6 +118,7 @@ impl World {
                     &nrm,
                     &vc,
                     &mut s,
+                    &mut roll,
                     dt,
                     &w_rel,
                     rb * lg.radius[b2] / rs,
@@ -135,11 +136,11 @@ impl World {
                 }
             }
             let w = if T::ROTATION { lg.wp[b] } else { V3::zeros() };
-            let mut none = [V3::zeros(); 5];
+            let mut none = [[V3::zeros(); 5]; 2];
             let shear = if T::HISTORY {
-                &mut self.large_wall_shear[b]
+                &mut self.large_wall_shear[b * T::HW..(b + 1) * T::HW]
             } else {
-                &mut none
+                &mut none[..]
             };
             let (fw, tw) = wall_forces::<N, T, DAMP, CLAMP>(
                 &self.model.walls,

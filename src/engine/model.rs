@@ -6,8 +6,8 @@
 
 use super::V3;
 use super::contact::{
-    Cdt, CoulombTangential, MindlinTangential, NoTangential, PairCoef, PaperTangential, Rolled,
-    hertz_pair,
+    Cdt, CoulombTangential, Epsd, MindlinTangential, NoTangential, PairCoef, PaperTangential,
+    Rolled, hertz_pair,
 };
 use super::integrate::{Beeman, Gear, SymplecticEuler, Verlet};
 use super::needs::Needs;
@@ -184,6 +184,7 @@ impl Model {
             TangentialKind::Mindlin => match self.rolling {
                 RollingKind::None => of_s!(MindlinTangential),
                 RollingKind::Cdt => of_s!(Rolled<MindlinTangential, Cdt>),
+                RollingKind::Epsd => of_s!(Rolled<MindlinTangential, Epsd>),
             },
         }
     }

@@ -12,6 +12,9 @@ use super::integrate::Scheme;
 pub struct Needs {
     /// Per-contact tangential history (`Tangential::HISTORY`).
     pub history: bool,
+    /// History vectors per contact (`Tangential::HW`: the shear spring,
+    /// and a rolling spring's); 0 without history.
+    pub history_width: usize,
     /// Angular velocities and torques (`Tangential::ROTATION`).
     pub rotation: bool,
     /// Some contact dissipates (a dashpot, or `Tangential::DISSIPATES`):
@@ -37,6 +40,7 @@ impl Needs {
     pub fn of<T: Tangential, S: Scheme>(damped: bool, walls: bool) -> Self {
         Needs {
             history: T::HISTORY,
+            history_width: if T::HISTORY { T::HW } else { 0 },
             rotation: T::ROTATION,
             dissipation: damped || T::DISSIPATES,
             damped,

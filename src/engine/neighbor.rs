@@ -161,9 +161,10 @@ impl VerletList {
         self.nbr.len()
     }
 
-    /// Rebuild from positions `x` with radii `r`. When `history` is given, each
-    /// pair that survives keeps its value and new pairs start at zero.
-    pub fn build(&mut self, x: &[V3], r: &[f64], history: Option<&mut Vec<V3>>) {
+    /// Rebuild from positions `x` with radii `r`. When `history` is given
+    /// (its vectors, `width` per pair), each pair that survives keeps its
+    /// values and new pairs start at zero.
+    pub fn build(&mut self, x: &[V3], r: &[f64], history: Option<(&mut Vec<V3>, usize)>) {
         let n = x.len();
         let rmax = r.iter().cloned().fold(0.0, f64::max);
         let skin = self.skin;
@@ -240,10 +241,10 @@ impl VerletList {
             }
             self.nbr.extend_from_slice(&buf.nbr);
         }
-        if let Some(h) = history {
+        if let Some((h, hw)) = history {
             let mut new_h = std::mem::take(&mut self.hist_scratch);
             new_h.clear();
-            new_h.resize(self.nbr.len(), V3::zeros());
+            new_h.resize(self.nbr.len() * hw, V3::zeros());
             if self.old_start.len() == n + 1 {
                 for i in 0..n {
                     let (os, oe) = (self.old_start[i] as usize, self.old_start[i + 1] as usize);
@@ -254,7 +255,8 @@ impl VerletList {
                             std::cmp::Ordering::Less => a += 1,
                             std::cmp::Ordering::Greater => b += 1,
                             std::cmp::Ordering::Equal => {
-                                new_h[b] = h[a];
+                                new_h[b * hw..(b + 1) * hw]
+                                    .copy_from_slice(&h[a * hw..(a + 1) * hw]);
                                 a += 1;
                                 b += 1;
                             }

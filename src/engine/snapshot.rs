@@ -348,8 +348,7 @@ impl World {
                 )))
             }
         };
-        let hist = w.needs.history;
-        check("shear", s.shear.len(), if hist { np } else { 0 })?;
+        check("shear", s.shear.len(), np * w.needs.history_width)?;
         check("wall_shear", s.wall_shear.len(), w.wall_shear.len())?;
         check(
             "large_wall_shear",

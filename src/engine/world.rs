@@ -16,8 +16,8 @@ use std::time::Instant;
 use super::V3;
 use super::bodies::{Bodies, BodyInit};
 use super::contact::{
-    Cdt, CoulombTangential, Hertz, Hooke, MindlinTangential, NoTangential, Normal, PairCoef,
-    PaperTangential, Rolled, Tangential, mindlin_energy,
+    Cdt, CoulombTangential, Epsd, Hertz, Hooke, MindlinTangential, NoTangential, Normal, PairCoef,
+    PaperTangential, Rolled, Tangential, epsd_energy, epsd_stiffness, mindlin_energy,
 };
 use super::integrate::{Beeman, Gear, Scheme, SymplecticEuler, Verlet};
 pub use super::model::{Model, simd_available};
@@ -175,7 +175,7 @@ impl World {
     /// restore fills in the rest).
     pub(super) fn assemble(model: Model, beads: &[BodyInit], large: &[BodyInit]) -> Self {
         let needs = model.needs();
-        let (rot, hist) = (needs.rotation, needs.history);
+        let (rot, hist, hw) = (needs.rotation, needs.history, needs.history_width);
         let n = beads.len();
         let nl_ = large.len();
         let sized = |on: bool, len: usize| if on { len } else { 0 };
@@ -195,15 +195,15 @@ impl World {
             f_own: vec![V3::zeros(); n],
             t_own: vec![V3::zeros(); sized(rot, n)],
             shear: Vec::new(),
-            wall_shear: vec![[V3::zeros(); 5]; sized(hist, n)],
-            large_wall_shear: vec![[V3::zeros(); 5]; sized(hist, nl_)],
+            wall_shear: vec![[V3::zeros(); 5]; sized(hist, n * hw)],
+            large_wall_shear: vec![[V3::zeros(); 5]; sized(hist, nl_ * hw)],
             cand: Vec::new(),
             cand_start: vec![0; nl_ + 1],
             cand_f: Vec::new(),
             cand_t: Vec::new(),
             cand_p: Vec::new(),
             cand_ref: vec![V3::zeros(); nl_],
-            large_shear: vec![V3::zeros(); sized(hist, n * nl_)],
+            large_shear: vec![V3::zeros(); sized(hist, n * nl_ * hw)],
             large_f: vec![V3::zeros(); nl_],
             large_t: vec![V3::zeros(); nl_],
             large_wall: vec![(V3::zeros(), V3::zeros()); nl_],
@@ -294,6 +294,7 @@ impl World {
                 TangentialKind::Mindlin => match self.model.rolling {
                     RollingKind::None => go_s!(Hertz, MindlinTangential),
                     RollingKind::Cdt => go_s!(Hertz, Rolled<MindlinTangential, Cdt>),
+                    RollingKind::Epsd => go_s!(Hertz, Rolled<MindlinTangential, Epsd>),
                 },
                 TangentialKind::None => go_s!(Hertz, NoTangential),
                 t => unreachable!("validated: the Hertz law with the {t:?} tangential law"),
@@ -322,7 +323,7 @@ impl World {
         let mut cand_dirty = false;
         if self.list_dirty {
             let hist = if T::HISTORY {
-                Some(&mut self.shear)
+                Some((&mut self.shear, T::HW))
             } else {
                 None
             };
@@ -388,9 +389,10 @@ impl World {
         // The wall springs of the beads near no wall are zeroed here: they
         // touch none until the next list build, so the gather leaves them
         // as they are (a contact's spring is zero once it has ended).
-        for (s, &near) in self.wall_shear.iter_mut().zip(&self.wall_near) {
+        let hw = self.needs.history_width.max(1);
+        for (s, &near) in self.wall_shear.chunks_exact_mut(hw).zip(&self.wall_near) {
             if !near {
-                *s = [V3::zeros(); 5];
+                s.fill([V3::zeros(); 5]);
             }
         }
     }
@@ -479,29 +481,55 @@ impl World {
         // Mindlin's springs hold |F|² / (2 k_t(ξ)): each read with its
         // contact's overlap (the others' ½ k_t |s|² below).
         let mindlin = c.tangential == TangentialKind::Mindlin;
-        let mut note = |xi: f64, d: f64, pc: &PairCoef, r_eff: f64, shear: Option<&V3>| {
+        // History vectors per contact: the shear spring's at `h * hw`, a
+        // rolling spring's after it (|M|² / (2 k_r(ξ)), `Epsd`).
+        let hw = self.needs.history_width.max(1);
+        let secant = |xi: f64, pc: &PairCoef, r_eff: f64| match c.normal {
+            NormalKind::Hooke => pc.kn,
+            NormalKind::Hertz => Hertz::of_contact(pc, r_eff, 1.0).kn * xi.sqrt(),
+        };
+        type Springs<'a> = Option<(&'a V3, Option<&'a V3>)>;
+        let mut note = |xi: f64, d: f64, pc: &PairCoef, r_eff: f64, h: Springs| {
             contacts += 1;
             max_ratio = max_ratio.max(xi / d);
             let mut e = energy(xi, pc, r_eff);
-            if let Some(s) = shear.filter(|_| mindlin) {
+            if let Some((s, roll)) = h.filter(|_| mindlin) {
                 e += mindlin_energy(&Hertz::of_contact(pc, r_eff, 1.0), xi, s);
+                if let Some(m) = roll {
+                    e += epsd_energy(epsd_stiffness(pc, r_eff, secant(xi, pc, r_eff)), m);
+                }
             }
             elastic += e;
             e
         };
+        // A contact's springs: its shear spring and, with a rolling spring,
+        // that one.
+        fn hist(v: &[V3], at: usize, hw: usize) -> Option<(&V3, Option<&V3>)> {
+            let roll = if hw > 1 { v.get(at * hw + 1) } else { None };
+            v.get(at * hw).map(|s| (s, roll))
+        }
+        fn walls_of(
+            v: &[[V3; 5]],
+            at: usize,
+            slot: usize,
+            hw: usize,
+        ) -> Option<(&V3, Option<&V3>)> {
+            let roll = if hw > 1 { v.get(at * hw + 1) } else { None };
+            v.get(at * hw).map(|s| (&s[slot], roll.map(|r| &r[slot])))
+        }
         for i in 0..b.len() {
             for k in self.nl.start[i] as usize..self.nl.start.get(i + 1).map_or(0, |&e| e as usize)
             {
                 let j = self.nl.nbr[k] as usize;
                 let r = (b.x[i] - b.x[j]).norm();
                 if let Some((xi, d, r_eff)) = spheres(b.radius[i], b.radius[j], r) {
-                    note(xi, d, &c.bead_bead, r_eff, self.shear.get(k));
+                    note(xi, d, &c.bead_bead, r_eff, hist(&self.shear, k, hw));
                 }
             }
             for &(slot, axis, pos, sign) in c.walls.planes() {
                 let xi = b.radius[i] - sign * (b.x[i][axis] - pos);
                 if xi > 0.0 {
-                    let s = self.wall_shear.get(i).map(|w| &w[slot]);
+                    let s = walls_of(&self.wall_shear, i, slot, hw);
                     elastic_walls += note(xi, 2.0 * b.radius[i], &c.bead_wall, b.radius[i], s);
                 }
             }
@@ -513,13 +541,19 @@ impl World {
                 let i = i as usize;
                 let r = (b.x[i] - lg.x[k]).norm();
                 if let Some((xi, d, r_eff)) = spheres(b.radius[i], lg.radius[k], r) {
-                    note(xi, d, &c.ball_bead, r_eff, self.large_shear.get(k * n + i));
+                    note(
+                        xi,
+                        d,
+                        &c.ball_bead,
+                        r_eff,
+                        hist(&self.large_shear, k * n + i, hw),
+                    );
                 }
             }
             for &(slot, axis, pos, sign) in c.walls.planes() {
                 let xi = lg.radius[k] - sign * (lg.x[k][axis] - pos);
                 if xi > 0.0 {
-                    let s = self.large_wall_shear.get(k).map(|w| &w[slot]);
+                    let s = walls_of(&self.large_wall_shear, k, slot, hw);
                     elastic_walls += note(xi, 2.0 * lg.radius[k], &c.ball_wall, lg.radius[k], s);
                 }
             }

@@ -595,6 +595,11 @@ pub enum Rolling {
     /// The constant directional torque −μ_r R* |F_n| ω̂_r against the
     /// relative rolling spin (LIGGGHTS `rolling_friction cdt`).
     Cdt,
+    /// The elastic–plastic spring of Ai et al. (2011): a rolling spring
+    /// k_r = 2.25 k_n μ_r² R*² capped at the CDT couple, which holds a body
+    /// at rest (LIGGGHTS `rolling_friction epsd` without its dashpot;
+    /// `engine::contact::Epsd`).
+    Epsd,
 }
 
 impl Rolling {
@@ -615,8 +620,8 @@ pub struct ContactModel {
     pub normal: Normal,
     /// "paper" (default), "none", "coulomb" or (Hertz) "mindlin".
     pub tangential: Tangential,
-    /// Rolling resistance: "none" (default: not computed) or "cdt" (Hertz
-    /// with Mindlin's spring; the materials' `rolling_friction`). Written
+    /// Rolling resistance: "none" (default: not computed), "cdt" or "epsd"
+    /// (Hertz with Mindlin's spring; the materials' `rolling_friction`). Written
     /// into the config and the run id only when set.
     #[serde(skip_serializing_if = "Rolling::is_none")]
     pub rolling: Rolling,

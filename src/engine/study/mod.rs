@@ -53,6 +53,7 @@ use crate::scenario::Params;
 /// no contact history, no rotation. Walls are the scene's.
 pub const NEEDS: Needs = Needs {
     history: false,
+    history_width: 0,
     rotation: false,
     dissipation: true,
     damped: true,
