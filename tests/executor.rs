@@ -1,7 +1,7 @@
 //! The executor's seam: prepare (the job and its configs on disk), the
 //! local executor, summarise, and the store's partial folders.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use cannonball::exec::{self, Executor, Job, PrepareOpts, SweepOpts};
 use cannonball::plan::expand;
@@ -1045,4 +1045,79 @@ fn status_without_slurm_says_what_is_stored_running_stale_and_pending() {
         out(&o)
     );
     let _ = std::fs::remove_dir_all(&d);
+}
+
+/// A sweep's `--root` as a user types it (bare, `./`, `../`, absolute):
+/// each form names the same folder, so a sweep stored through one form is
+/// found stored through every other (the dry run counts it stored), and a
+/// second sweep through a relative form runs nothing again and leaves the
+/// stored run's files as they were.
+#[test]
+fn a_sweeps_root_is_the_same_folder_whatever_form_it_is_typed_in() {
+    let d = tmp("rootforms");
+    let work = d.join("work");
+    let beside = d.join("beside");
+    std::fs::create_dir_all(&work).unwrap();
+    std::fs::create_dir_all(&beside).unwrap();
+    let f = d.join("rf.toml");
+    std::fs::write(
+        &f,
+        tiny("rf", "repetitions = 1\n[sweep]\n\"ball.angle\" = [80.0]\n"),
+    )
+    .unwrap();
+    let sweep = |cwd: &Path, root: &str, dry: bool| {
+        let mut c = bin();
+        c.current_dir(cwd)
+            .arg("sweep")
+            .arg(&f)
+            .arg("--root")
+            .arg(root);
+        if dry {
+            c.arg("--dry-run");
+        }
+        let o = c.output().unwrap();
+        assert!(
+            o.status.code().is_some_and(|c| c <= 1),
+            "{root}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        String::from_utf8(o.stdout).unwrap()
+    };
+    // Stored through the bare form, from `work`.
+    sweep(&work, "reports", false);
+    let runs = work.join("reports/rf/runs");
+    let stored: Vec<PathBuf> = std::fs::read_dir(&runs)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(stored.len(), 1, "{stored:?}");
+    let meta = std::fs::read(stored[0].join("meta.json")).unwrap();
+    let abs = work.join("reports");
+    for (cwd, root) in [
+        (&work, "reports"),
+        (&work, "./reports"),
+        (&beside, "../work/reports"),
+        (&beside, abs.to_str().unwrap()),
+    ] {
+        let out = sweep(cwd, root, true);
+        assert!(
+            out.contains("total to run: 0 of 1 distinct runs (1 stored"),
+            "{root} from {}: {out}",
+            cwd.display()
+        );
+    }
+    for (cwd, root) in [(&work, "./reports"), (&beside, "../work/reports")] {
+        sweep(cwd, root, false);
+        let now: Vec<PathBuf> = std::fs::read_dir(&runs)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .collect();
+        assert_eq!(now, stored, "{root}");
+        assert_eq!(
+            std::fs::read(stored[0].join("meta.json")).unwrap(),
+            meta,
+            "{root}"
+        );
+    }
+    assert!(!beside.join("reports").exists() && !d.join("reports").exists());
 }

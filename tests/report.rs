@@ -1355,3 +1355,126 @@ sample_every = 1e-3
         assert!(svg.contains("<svg"), "{f}");
     }
 }
+
+/// The stability map built from real runs: a resting column of ten beads
+/// (the one `tests/numerics.rs` holds at 0.9 of the predicted limit) swept
+/// over dt from half the preflight's limit to three times it. Below the
+/// limit the runs reach their time limit, far above it `unstable`; on the map each run
+/// is one circle of its outcome's colour (plus one in the legend), and
+/// every run that ran lies left of every run that was stopped, as their
+/// dt / predicted limit says.
+#[test]
+fn the_stability_map_of_real_runs_places_each_run_by_its_outcome_and_limit() {
+    let scratch = tmp_dir("smap");
+    let mut text = String::from(
+        r#"
+name = "smap"
+[box]
+walls = false
+[ball]
+enabled = false
+[settle]
+enabled = false
+[contact]
+tangential = "none"
+[wall]
+gamma = 100
+[integrator]
+scheme = "verlet"
+[stop]
+max_time = 2.0
+min_time = 2.0
+ke_threshold = 0.0
+delta_threshold = 0.0
+[output]
+sample_every = 1e-2
+[sweep]
+"integrator.dt_limit_fraction" = [0.5, 0.9, 2.0, 3.0]
+"#,
+    );
+    for k in 0..10 {
+        text.push_str(&format!(
+            "[[bodies]]\npos = [0.2, 0.2, {}]\nvel = [0.0, 0.0, 0.0]\ndiameter = 0.02\nmass = 0.05\n",
+            0.01 + 0.02 * k as f64
+        ));
+    }
+    let sc = cannonball::scenario::load_str(&text, Path::new("smap.toml"), &[]).unwrap();
+    let plan = cannonball::plan::expand(&sc).unwrap();
+    assert_eq!(plan.runs.len(), 4);
+    let root = scratch.join("reports");
+    let s = cannonball::exec::sweep(
+        &plan,
+        &root,
+        &cannonball::exec::SweepOpts {
+            threads: 2,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    println!("{s:?}");
+    let sweep = root.join("smap");
+    report::build_report(&sweep).unwrap();
+    // Each run's status and dt / predicted limit, from its meta.json.
+    let mut runs = Vec::new();
+    for e in std::fs::read_dir(sweep.join("runs")).unwrap() {
+        let dir = e.unwrap().path();
+        let meta: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("meta.json")).unwrap()).unwrap();
+        let p = cannonball::store::schema::read_config(&dir).unwrap();
+        let limit = meta["preflight"]["rows"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter_map(|r| r["limit_dt"].as_f64())
+            .fold(f64::INFINITY, f64::min);
+        let x = p.integrator.dt / limit;
+        let status = meta["status"].as_str().unwrap().to_string();
+        println!("dt / limit {x:.3}: {status}");
+        runs.push((x, status));
+    }
+    runs.sort_by(|a, b| a.0.total_cmp(&b.0));
+    for (x, status) in &runs {
+        if *x < 1.0 {
+            assert_eq!(status, "time_limit", "{x}");
+        } else {
+            assert_eq!(status, "unstable", "{x}");
+        }
+    }
+    let html = std::fs::read_to_string(sweep.join("index.html")).unwrap();
+    assert!(
+        html.contains("fig/stability_map.svg"),
+        "no stability map on the page"
+    );
+    let svg = std::fs::read_to_string(sweep.join("fig/stability_map.svg")).unwrap();
+    // The circles of the outcome panel, by fill colour, in drawing order
+    // (the legend's come last).
+    let circles = |fill: &str| -> Vec<f64> {
+        svg.split("<circle")
+            .skip(1)
+            .filter(|c| c.contains(&format!("fill=\"{fill}\"")))
+            .map(|c| {
+                let at = c.find("cx=\"").unwrap() + 4;
+                c[at..at + c[at..].find('"').unwrap()].parse().unwrap()
+            })
+            .collect()
+    };
+    // A bounded run of this scene runs to its time limit: purple.
+    let ran = circles("#9467BD");
+    let made = circles("#D62728");
+    let blew = circles("#8C1414");
+    let stopped = made.len().saturating_sub(1) + blew.len().saturating_sub(1);
+    let done = runs.iter().filter(|r| r.1 == "time_limit").count();
+    assert_eq!(ran.len(), done + 1, "purple circles {ran:?}");
+    assert_eq!(
+        stopped,
+        runs.len() - done,
+        "red {made:?}, dark red {blew:?}"
+    );
+    let right_of_ran = ran[..done].iter().cloned().fold(0.0, f64::max);
+    for x in made.iter().rev().skip(1).chain(blew.iter().rev().skip(1)) {
+        assert!(
+            *x > right_of_ran,
+            "a stopped run at {x} left of a run that ran ({right_of_ran})"
+        );
+    }
+}
