@@ -155,8 +155,9 @@ macro_rules! region_body {
         // T::ROTATION, S::HIST, S::SPIN_HIST, dissipation) that guard its use
         // here.
         // History vectors per contact: the shear spring, then a rolling
-        // spring's (`Tangential::HW`).
-        let hw = T::HW;
+        // spring's (`Tangential::HW`; a constant in the passes below, never
+        // a captured value, so a scene without the spring computes no
+        // index with it).
         let pair = move |range: Range<usize>| {
             let (mut dummy, mut no_roll) = (V3::zeros(), V3::zeros());
             let (lo, hi) = (range.start, range.end);
@@ -212,7 +213,7 @@ macro_rules! region_body {
                                 }
                             }
                             if T::HISTORY && *held & HELD_SHEAR != 0 {
-                                unsafe { sp.slice(k * hw, hw) }.fill(V3::zeros());
+                                unsafe { sp.slice(k * T::HW, T::HW) }.fill(V3::zeros());
                             }
                             *held = 0;
                         }
@@ -231,8 +232,8 @@ macro_rules! region_body {
                     if T::ROTATION {
                         vc -= unsafe { *wp.get(i) * ri + *wp.get(j) * rj }.cross(&nrm);
                     }
-                    let (shear, roll) = if T::HISTORY && hw > 1 {
-                        unsafe { (sp.at(k * hw), sp.at(k * hw + 1)) }
+                    let (shear, roll) = if T::HISTORY && T::HW > 1 {
+                        unsafe { (sp.at(k * T::HW), sp.at(k * T::HW + 1)) }
                     } else if T::HISTORY {
                         (unsafe { sp.at(k) }, &mut no_roll)
                     } else {
@@ -343,7 +344,7 @@ macro_rules! region_body {
                                 *cp.at(slot) = 0.0;
                             }
                             if T::HISTORY {
-                                lsh.slice((lb * n + i) * hw, hw).fill(V3::zeros());
+                                lsh.slice((lb * n + i) * T::HW, T::HW).fill(V3::zeros());
                             }
                         }
                         continue;
@@ -354,8 +355,8 @@ macro_rules! region_body {
                     if T::ROTATION {
                         vc -= (unsafe { *wp.get(i) } * radius[i] + lg.wp[lb] * rb).cross(&nrm);
                     }
-                    let h = (lb * n + i) * hw;
-                    let (shear, roll) = if T::HISTORY && hw > 1 {
+                    let h = (lb * n + i) * T::HW;
+                    let (shear, roll) = if T::HISTORY && T::HW > 1 {
                         unsafe { (lsh.at(h), lsh.at(h + 1)) }
                     } else if T::HISTORY {
                         (unsafe { lsh.at(h) }, &mut no_roll)
@@ -415,7 +416,7 @@ macro_rules! region_body {
             }
         };
         let gather = move |range: Range<usize>| -> f64 {
-            let mut dummy = [[V3::zeros(); 5]; 2];
+            let (mut dummy, mut no_roll) = ([V3::zeros(); 5], [V3::zeros(); 5]);
             let mut maxd2 = 0.0f64;
             // Bounds the compiler can see: no check per bead below.
             let e = range.end;
@@ -458,11 +459,13 @@ macro_rules! region_body {
                 // step (near a plane now or then; always on the first).
                 let mut touched = $init;
                 if walls.any() {
-                    // The bead's wall springs: shear, then rolling (`hw`).
-                    let shear = if T::HISTORY {
-                        unsafe { wsh.slice(i * hw, hw) }
+                    // The bead's wall springs: shear, then rolling (`Tangential::HW`).
+                    let (shear, roll) = if T::HISTORY && T::HW > 1 {
+                        unsafe { (wsh.at(i * T::HW), wsh.at(i * T::HW + 1)) }
+                    } else if T::HISTORY {
+                        (unsafe { wsh.at(i) }, &mut no_roll)
                     } else {
-                        &mut dummy[..]
+                        (&mut dummy, &mut no_roll)
                     };
                     // SAFETY: `wall_near` has a flag per bead whenever there
                     // are walls (marked at every list build).
@@ -487,6 +490,7 @@ macro_rules! region_body {
                                 radius[i],
                                 mass[i],
                                 shear,
+                                roll,
                                 dt,
                             );
                             f += fw;
@@ -499,7 +503,10 @@ macro_rules! region_body {
                             }
                         } else if T::HISTORY {
                             // What `wall_contacts` does for a body near none.
-                            shear.fill([V3::zeros(); 5]);
+                            *shear = [V3::zeros(); 5];
+                            if T::HW > 1 {
+                                *roll = [V3::zeros(); 5];
+                            }
                         }
                     } else {
                         let mask = if walls.near(pos, radius[i]) {
@@ -508,7 +515,8 @@ macro_rules! region_body {
                             0
                         };
                         (fw, tw, _) = wall_contacts::<N, T, DAMP, CLAMP>(
-                            &walls, &cw, mask, pos, None, vpi, &wpi, radius[i], mass[i], shear, dt,
+                            &walls, &cw, mask, pos, None, vpi, &wpi, radius[i], mass[i], shear,
+                            roll, dt,
                         );
                         f += fw;
                         tq += tw;

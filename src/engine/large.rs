@@ -136,11 +136,14 @@ impl World {
                 }
             }
             let w = if T::ROTATION { lg.wp[b] } else { V3::zeros() };
-            let mut none = [[V3::zeros(); 5]; 2];
-            let shear = if T::HISTORY {
-                &mut self.large_wall_shear[b * T::HW..(b + 1) * T::HW]
-            } else {
-                &mut none[..]
+            let (mut none, mut no_roll) = ([V3::zeros(); 5], [V3::zeros(); 5]);
+            let (shear, roll) = match &mut self.large_wall_shear[..] {
+                h if T::HISTORY && T::HW > 1 => {
+                    let (a, b2) = h[b * T::HW..b * T::HW + 2].split_at_mut(1);
+                    (&mut a[0], &mut b2[0])
+                }
+                h if T::HISTORY => (&mut h[b], &mut no_roll),
+                _ => (&mut none, &mut no_roll),
             };
             let (fw, tw) = wall_forces::<N, T, DAMP, CLAMP>(
                 &self.model.walls,
@@ -152,6 +155,7 @@ impl World {
                 rb,
                 lg.mass[b],
                 shear,
+                roll,
                 dt,
             );
             self.large_f[b] += fb + fw;

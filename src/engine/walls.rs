@@ -112,8 +112,9 @@ impl Walls {
 
 /// Contacts of one body with the box walls (SPEC §2). Returns (force,
 /// torque). `shear` is the body's history, one slot per plane (unused
-/// unless the tangential model keeps history): the shear springs, then
-/// (a rolling spring, `Tangential::HW` = 2) the rolling springs; `x_then` the body's
+/// unless the tangential model keeps history), `roll` its rolling springs
+/// (unused unless the rolling law keeps one, `Tangential::HW` = 2);
+/// `x_then` the body's
 /// position of the last step, read by tangential laws that read the last
 /// overlap (`Tangential::THEN`; none: this step's). What the walls
 /// dissipate is counted from their work (`World::energy_raw`), not from a
@@ -129,7 +130,8 @@ pub fn wall_forces<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bool
     w: &V3,
     r: f64,
     m: f64,
-    shear: &mut [[V3; 5]],
+    shear: &mut [V3; 5],
+    roll: &mut [V3; 5],
     dt: f64,
 ) -> (V3, V3) {
     let mask = if walls.near(x, r) {
@@ -141,7 +143,7 @@ pub fn wall_forces<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bool
     // comes with it is not wanted here.)
     let then = if T::THEN { x_then } else { None };
     let (f, t, _) =
-        wall_contacts::<N, T, DAMP, CLAMP>(walls, c, mask, x, then, v, w, r, m, shear, dt);
+        wall_contacts::<N, T, DAMP, CLAMP>(walls, c, mask, x, then, v, w, r, m, shear, roll, dt);
     (f, t)
 }
 
@@ -165,7 +167,8 @@ pub fn wall_contacts<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bo
     w: &V3,
     r: f64,
     m: f64,
-    shear: &mut [[V3; 5]],
+    shear: &mut [V3; 5],
+    roll: &mut [V3; 5],
     dt: f64,
 ) -> (V3, V3, f64) {
     // A plane is a sphere of infinite radius and mass: R* = r, m* = m.
@@ -180,20 +183,15 @@ pub fn wall_contacts<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bo
     let mut f = V3::zeros();
     let mut t = V3::zeros();
     if T::HISTORY {
-        for springs in shear.iter_mut() {
-            for (slot, s) in springs.iter_mut().enumerate() {
-                if mask & (1 << slot) == 0 {
-                    *s = V3::zeros();
+        for slot in 0..5 {
+            if mask & (1 << slot) == 0 {
+                shear[slot] = V3::zeros();
+                if T::HW > 1 {
+                    roll[slot] = V3::zeros();
                 }
             }
         }
     }
-    let mut no_roll = [V3::zeros(); 5];
-    let (shear, roll) = match shear {
-        [s, r, ..] => (s, r),
-        [s] => (s, &mut no_roll),
-        [] => unreachable!("a body's wall springs: one array at least"),
-    };
     let mut e = 0.0;
     // The near planes in slot order (the order of `Walls::planes`).
     let mut m = mask;
@@ -213,7 +211,9 @@ pub fn wall_contacts<N: Normal, T: Tangential, const DAMP: bool, const CLAMP: bo
         if xi <= 0.0 {
             if T::HISTORY {
                 shear[slot] = V3::zeros();
-                roll[slot] = V3::zeros();
+                if T::HW > 1 {
+                    roll[slot] = V3::zeros();
+                }
             }
             continue;
         }

@@ -226,7 +226,7 @@ impl World {
             }
         };
         let gather = |range: Range<usize>| -> f64 {
-            let mut none = [[V3::zeros(); 5]];
+            let (mut none, mut no_roll) = ([V3::zeros(); 5], [V3::zeros(); 5]);
             let mut maxd2 = 0.0f64;
             for i in range {
                 let mut f = unsafe { *fo.get(i) };
@@ -250,7 +250,8 @@ impl World {
                         &V3::zeros(),
                         radius[i],
                         0.0,
-                        &mut none[..],
+                        &mut none,
+                        &mut no_roll,
                         dt,
                     );
                     f += fw;
@@ -354,7 +355,7 @@ impl World {
                     }
                 }
             }
-            let mut none = [[V3::zeros(); 5]];
+            let (mut none, mut no_roll) = ([V3::zeros(); 5], [V3::zeros(); 5]);
             let (fw, _) = wall_forces::<StudyWall, PaperTangential, true, false>(
                 &self.model.walls,
                 &self.model.ball_wall,
@@ -364,7 +365,8 @@ impl World {
                 &V3::zeros(),
                 rl,
                 0.0,
-                &mut none[..],
+                &mut none,
+                &mut no_roll,
                 dt,
             );
             f += fw;
