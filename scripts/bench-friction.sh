@@ -3,7 +3,7 @@
 # frictional bed" table): LAMMPS gran/hooke/history and cannonball binaries,
 # alternated, one thread each, on the beds of shared/bench/lammps-friction.
 #
-#   scripts/bench-friction.sh shot|settle|hertz|mindlin ROUNDS STEPS BINARY...
+#   scripts/bench-friction.sh shot|settle|hertz|mindlin|rolling ROUNDS STEPS BINARY...
 #
 #   e.g. scripts/bench-friction.sh shot 3 3000 target/release/cannonball /tmp/cb-old
 #
@@ -13,6 +13,10 @@
 # `mindlin` is that shot with Mindlin's spring at mu = 0.5 against LAMMPS
 # `tangential mindlin_rescale/force`, and the binaries' Hooke shot with
 # Coulomb friction (uehara.toml's own, the `shot` bench) beside it.
+# `rolling` is the `mindlin` shot with rolling resistance, mu_r = 0.1: ours
+# the EPSD spring (`contact.rolling = "epsd"`) against LAMMPS `rolling sds`
+# (its k_roll 2e3 N/m, about our 2.25 k_n mu_r^2 at these overlaps, no
+# rolling dashpot), and the binaries' Mindlin shot without rolling beside.
 #
 # Needs `lmp` (Debian's lammps package) and python3. BENCH_DIR points at
 # the LAMMPS decks (default ../shared/bench/lammps-friction beside the
@@ -34,13 +38,17 @@ T=$(python3 -c "print($STEPS * 1e-5)")
 SCEN=$ROOT/scenarios/uehara.toml
 EXTRA=()
 OWN=()
+# The second run of each round (hertz, mindlin, rolling): our Hooke shot,
+# or for rolling our Mindlin shot without the rolling law.
+SECOND=$ROOT/scenarios/uehara.toml
 case $WHAT in
-  hertz|mindlin) DECK=in.impact-hertz; DATA=settled.data; SCEN=$ROOT/scripts/bench-hertz.toml
+  hertz|mindlin|rolling) DECK=in.impact-hertz; DATA=settled.data; SCEN=$ROOT/scripts/bench-hertz.toml
         # The deck of the shot with every contact Hertz, frictionless, or
         # with Mindlin's spring at mu = 0.5 (its dashpot x_gamma_t = 0.936
         # of the normal one: ours, sqrt(4 G*/E*) for glass at nu = 0.22).
         TANG="linear_nohistory 0.0 0.0"
         if [ "$WHAT" = mindlin ]; then TANG="mindlin_rescale/force NULL 0.9360 0.5"; fi
+        if [ "$WHAT" = rolling ]; then TANG="mindlin_rescale/force NULL 0.9360 0.5 rolling sds 2.0e3 0.0 0.1"; fi
         G="granular hertz/material \${E} \${e} \${nu} tangential $TANG damping tsuji"
         sed -e 's/^include model.lmp/include model-hertz.lmp/' \
             -e "s#^\(fix wc[xyz]  ball wall/gran\) hooke/history [^xyz]*\([xyz]plane\)#\1 $G \2#" \
@@ -62,6 +70,12 @@ EOF
         if [ "$WHAT" = mindlin ]; then
             OWN=(--set 'contact.tangential="mindlin"' --set materials.glass.friction=0.5)
             EXTRA=(--set 'contact.tangential="coulomb"')
+        fi
+        if [ "$WHAT" = rolling ]; then
+            OWN=(--set 'contact.tangential="mindlin"' --set materials.glass.friction=0.5
+                 --set 'contact.rolling="epsd"' --set materials.glass.rolling_friction=0.1)
+            SECOND=$SCEN
+            EXTRA=(--set 'contact.tangential="mindlin"' --set materials.glass.friction=0.5)
         fi ;;
 
   shot) DECK=in.impact; DATA=settled.data
@@ -71,7 +85,7 @@ EOF
         ARGS=(--set bed.file="$W/generated20k.xyz"
               --set settle.min_time="$(python3 -c "print($T / 2)")" --set settle.max_time="$T"
               --set stop.min_time=1e-5 --set stop.max_time=1e-5) ;;
-  *) echo "shot, settle, hertz or mindlin, not $WHAT" >&2; exit 2 ;;
+  *) echo "shot, settle, hertz, mindlin or rolling, not $WHAT" >&2; exit 2 ;;
 esac
 echo "$WHAT, $STEPS steps; $(nproc) CPUs; load $(cut -d' ' -f1-3 /proc/loadavg)"
 for r in $(seq "$ROUNDS"); do
@@ -88,11 +102,11 @@ PY
     "$b" run "$SCEN" -j 1 --out "$W/run" "${ARGS[@]}" ${OWN[@]+"${OWN[@]}"} >/dev/null 2>&1 || true
     python3 -c "import json,sys; print('round', sys.argv[2], '%.3e' % json.load(open(sys.argv[1]))['particle_steps_per_second'])" \
       "$W/run/meta.json" "$b"
-    if [ "$WHAT" = hertz ] || [ "$WHAT" = mindlin ]; then
+    if [ "$WHAT" = hertz ] || [ "$WHAT" = mindlin ] || [ "$WHAT" = rolling ]; then
       rm -rf "$W/run"
-      "$b" run "$ROOT/scenarios/uehara.toml" -j 1 --out "$W/run" "${ARGS[@]}" "${EXTRA[@]}" >/dev/null 2>&1 || true
-      python3 -c "import json,sys; print('round', sys.argv[2], 'hooke', '%.3e' % json.load(open(sys.argv[1]))['particle_steps_per_second'])" \
-        "$W/run/meta.json" "$b"
+      "$b" run "$SECOND" -j 1 --out "$W/run" "${ARGS[@]}" "${EXTRA[@]}" >/dev/null 2>&1 || true
+      python3 -c "import json,sys; print('round', sys.argv[2], sys.argv[3], '%.3e' % json.load(open(sys.argv[1]))['particle_steps_per_second'])" \
+        "$W/run/meta.json" "$b" "$([ "$WHAT" = rolling ] && echo no-rolling || echo hooke)"
     fi
   done
 done
