@@ -80,6 +80,31 @@ impl<T> Ptr<T> {
     }
 }
 
+/// The history of contact `at` in a buffer of `T::HW` vectors per contact:
+/// its shear spring and its rolling spring (`no_roll` where the law keeps
+/// none), or `dummy` and `no_roll` where it keeps no history at all.
+///
+/// # Safety
+/// As [`Ptr::at`]: the contact's vectors are in bounds and no other task
+/// touches them.
+#[inline(always)]
+unsafe fn springs<'a, T: Tangential, H: Copy>(
+    h: Ptr<H>,
+    at: usize,
+    dummy: &'a mut H,
+    no_roll: &'a mut H,
+) -> (&'a mut H, &'a mut H) {
+    if T::HISTORY && T::HW > 1 {
+        // SAFETY: the caller's.
+        unsafe { (h.at(at * T::HW), h.at(at * T::HW + 1)) }
+    } else if T::HISTORY {
+        // SAFETY: the caller's.
+        (unsafe { h.at(at) }, no_roll)
+    } else {
+        (dummy, no_roll)
+    }
+}
+
 // The two passes of a step, written once and compiled twice: for the
 // baseline target and for AVX2 (chosen at run time, see `Model::simd`).
 macro_rules! region_body {
@@ -232,13 +257,7 @@ macro_rules! region_body {
                     if T::ROTATION {
                         vc -= unsafe { *wp.get(i) * ri + *wp.get(j) * rj }.cross(&nrm);
                     }
-                    let (shear, roll) = if T::HISTORY && T::HW > 1 {
-                        unsafe { (sp.at(k * T::HW), sp.at(k * T::HW + 1)) }
-                    } else if T::HISTORY {
-                        (unsafe { sp.at(k) }, &mut no_roll)
-                    } else {
-                        (&mut dummy, &mut no_roll)
-                    };
+                    let (shear, roll) = unsafe { springs::<T, _>(sp, k, &mut dummy, &mut no_roll) };
                     let cc = coef();
                     // The overlap of the last step, for a tangential law
                     // that reads it (at the first step: this one's).
@@ -355,14 +374,8 @@ macro_rules! region_body {
                     if T::ROTATION {
                         vc -= (unsafe { *wp.get(i) } * radius[i] + lg.wp[lb] * rb).cross(&nrm);
                     }
-                    let h = (lb * n + i) * T::HW;
-                    let (shear, roll) = if T::HISTORY && T::HW > 1 {
-                        unsafe { (lsh.at(h), lsh.at(h + 1)) }
-                    } else if T::HISTORY {
-                        (unsafe { lsh.at(h) }, &mut no_roll)
-                    } else {
-                        (&mut dummy, &mut no_roll)
-                    };
+                    let (shear, roll) =
+                        unsafe { springs::<T, _>(lsh, lb * n + i, &mut dummy, &mut no_roll) };
                     let then = if T::THEN && !$init {
                         gap_then()
                     } else {
@@ -460,13 +473,8 @@ macro_rules! region_body {
                 let mut touched = $init;
                 if walls.any() {
                     // The bead's wall springs: shear, then rolling (`Tangential::HW`).
-                    let (shear, roll) = if T::HISTORY && T::HW > 1 {
-                        unsafe { (wsh.at(i * T::HW), wsh.at(i * T::HW + 1)) }
-                    } else if T::HISTORY {
-                        (unsafe { wsh.at(i) }, &mut no_roll)
-                    } else {
-                        (&mut dummy, &mut no_roll)
-                    };
+                    let (shear, roll) =
+                        unsafe { springs::<T, _>(wsh, i, &mut dummy, &mut no_roll) };
                     // SAFETY: `wall_near` has a flag per bead whenever there
                     // are walls (marked at every list build).
                     if !$init && !unsafe { ld(wall_near, i) } {
