@@ -1154,21 +1154,8 @@ sample_every = 5e-4
 [sweep]
 "integrator.dt_limit_fraction" = { logspace = [0.5, 0.05, 3] }
 "#;
-    let sc = cannonball::scenario::load_str(text, Path::new("n.toml"), &[]).unwrap();
-    let plan = cannonball::plan::expand(&sc).unwrap();
-    let root = dir.join("reports");
-    let s = cannonball::exec::sweep(
-        &plan,
-        &root,
-        &cannonball::exec::SweepOpts {
-            threads: 1,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let (_, s, sweep) = sweep_and_report(text, "n.toml", &dir.join("reports"), 1);
     assert!(s.ok(), "{s:?}");
-    let sweep = root.join("noball");
-    report::build_report(&sweep).unwrap();
     let figs: Vec<String> = std::fs::read_dir(sweep.join("fig"))
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
@@ -1195,6 +1182,31 @@ sample_every = 5e-4
         let svg = std::fs::read_to_string(sweep.join("fig").join(f)).unwrap();
         assert!(!svg.contains(&mid.to_string()), "{f} prints {mid}");
     }
+}
+
+/// Load `text` as the scenario file `file`, run its sweep for real under
+/// `root` on `threads` threads and build the sweep's page: the runs it
+/// planned, its summary and its folder.
+fn sweep_and_report(
+    text: &str,
+    file: &str,
+    root: &Path,
+    threads: usize,
+) -> (usize, cannonball::exec::SweepSummary, PathBuf) {
+    let sc = cannonball::scenario::load_str(text, Path::new(file), &[]).unwrap();
+    let plan = cannonball::plan::expand(&sc).unwrap();
+    let s = cannonball::exec::sweep(
+        &plan,
+        root,
+        &cannonball::exec::SweepOpts {
+            threads,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let sweep = root.join(&plan.name);
+    report::build_report(&sweep).unwrap();
+    (plan.runs.len(), s, sweep)
 }
 
 /// The tables of a page section from `from` to the next `<h2`: each table
@@ -1247,22 +1259,9 @@ sample_every = 1e-3
 "integrator.scheme" = ["beeman", "verlet"]
 "integrator.dt_limit_fraction" = { logspace = [0.3, 0.003, 5] }
 "#;
-    let sc = cannonball::scenario::load_str(text, Path::new("wp.toml"), &[]).unwrap();
-    let plan = cannonball::plan::expand(&sc).unwrap();
-    assert_eq!(plan.runs.len(), 20);
-    let root = scratch.join("reports");
-    let s = cannonball::exec::sweep(
-        &plan,
-        &root,
-        &cannonball::exec::SweepOpts {
-            threads: 2,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let (runs, s, sweep) = sweep_and_report(text, "wp.toml", &scratch.join("reports"), 2);
+    assert_eq!(runs, 20);
     assert!(s.ok(), "{s:?}");
-    let sweep = root.join("wp");
-    report::build_report(&sweep).unwrap();
     // The stored errors, (scheme, dt) → restitution errors of the seeds.
     let mut stored: std::collections::BTreeMap<(String, u64), Vec<f64>> = Default::default();
     for e in std::fs::read_dir(sweep.join("runs")).unwrap() {
@@ -1398,22 +1397,9 @@ sample_every = 1e-2
             0.01 + 0.02 * k as f64
         ));
     }
-    let sc = cannonball::scenario::load_str(&text, Path::new("smap.toml"), &[]).unwrap();
-    let plan = cannonball::plan::expand(&sc).unwrap();
-    assert_eq!(plan.runs.len(), 4);
-    let root = scratch.join("reports");
-    let s = cannonball::exec::sweep(
-        &plan,
-        &root,
-        &cannonball::exec::SweepOpts {
-            threads: 2,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let (runs, s, sweep) = sweep_and_report(&text, "smap.toml", &scratch.join("reports"), 2);
+    assert_eq!(runs, 4);
     println!("{s:?}");
-    let sweep = root.join("smap");
-    report::build_report(&sweep).unwrap();
     // Each run's status and dt / predicted limit, from its meta.json.
     let mut runs = Vec::new();
     for e in std::fs::read_dir(sweep.join("runs")).unwrap() {
