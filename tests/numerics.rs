@@ -921,3 +921,44 @@ fn check_prints_the_table_and_refuses_what_would_blow_up() {
     assert_eq!(fast.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&fast.stdout).contains("of its radius in one step"));
 }
+
+/// The preflight's approach speed of the ball, √(v₀² + 2 |g| gap), takes
+/// the length of the gravity vector whichever way it points: under
+/// (3, 4, 0), (0, −4, 3), (4, 0, −3) and (0, 0, −5) m/s² every ball row
+/// (ball-bead, ball-wall) is checked at the same √(v₀² + 10 gap), and the
+/// bead rows at the same speed under every direction. (Killed the
+/// preflight's mutant |g|² = g_x² g_y² + g_z², tests/MUTANTS.md.)
+#[test]
+fn the_preflight_takes_gravitys_length_whichever_way_it_points() {
+    let mut p = Params::default();
+    p.ball.speed = 3.0;
+    p.ball.gap = 0.2;
+    let want = (3.0f64 * 3.0 + 10.0 * 0.2).sqrt();
+    let mut seen = Vec::new();
+    for g in [[3.0, 4.0, 0.0], [0.0, -4.0, 3.0], [4.0, 0.0, -3.0], [0.0, 0.0, -5.0]] {
+        p.gravity.vector = g;
+        let f = preflight::preflight(&p, None, (1e6, "test"));
+        let ball: Vec<_> = f.rows.iter().filter(|r| r.pair.starts_with("ball-")).collect();
+        assert!(ball.len() >= 2, "{f}");
+        for r in &ball {
+            assert!(
+                (r.approach_speed - want).abs() < 1e-12 * want,
+                "g = {g:?}, {}: approach {} m/s, want {want}",
+                r.pair,
+                r.approach_speed
+            );
+        }
+        let beads: Vec<f64> = f
+            .rows
+            .iter()
+            .filter(|r| r.pair.starts_with("bead-"))
+            .map(|r| r.approach_speed)
+            .collect();
+        assert!(!beads.is_empty(), "{f}");
+        seen.push(beads);
+    }
+    // The beads' rows see the same speed under every direction of g.
+    for s in &seen[1..] {
+        assert_eq!(s, &seen[0]);
+    }
+}
