@@ -20,7 +20,8 @@
 #
 # Needs `lmp` (Debian's lammps package) and python3. BENCH_DIR points at
 # the LAMMPS decks (default ../shared/bench/lammps-friction beside the
-# project). Prints one line per run: who, particle-steps per second. Run it
+# project). Prints one line per run: who, particle-steps per second, and
+# the run's peak resident set (GNU time's %M, in MB of 10^6 B). Run it
 # on an otherwise idle machine and compare within a round: the speed of
 # these shared machines drifts between rounds.
 set -euo pipefail
@@ -89,19 +90,21 @@ EOF
 esac
 echo "$WHAT, $STEPS steps; $(nproc) CPUs; load $(cut -d' ' -f1-3 /proc/loadavg)"
 for r in $(seq "$ROUNDS"); do
-  ( cd "$W" && OMP_NUM_THREADS=1 lmp -echo none -screen none -log "$W/lmp.log" \
+  ( cd "$W" && OMP_NUM_THREADS=1 /usr/bin/time -o "$W/rss" -f %M lmp -echo none -screen none -log "$W/lmp.log" \
       -in "$DECK" -var DATA "$DATA" -var NSTEPS "$STEPS" >/dev/null )
   python3 - "$W/lmp.log" <<'PY'
 import re, sys
 m = re.findall(r"Loop time of ([\d.e+-]+) on 1 procs for (\d+) steps with (\d+) atoms",
                open(sys.argv[1]).read())[-1]
-print("round lammps %.3e" % (int(m[2]) * int(m[1]) / float(m[0])))
+print("round lammps %.3e" % (int(m[2]) * int(m[1]) / float(m[0])), end="")
 PY
+  echo ", peak $(( $(tail -1 "$W/rss") * 1024 / 1000000 )) MB"
   for b in "$@"; do
     rm -rf "$W/run"
-    "$b" run "$SCEN" -j 1 --out "$W/run" "${ARGS[@]}" ${OWN[@]+"${OWN[@]}"} >/dev/null 2>&1 || true
-    python3 -c "import json,sys; print('round', sys.argv[2], '%.3e' % json.load(open(sys.argv[1]))['particle_steps_per_second'])" \
+    /usr/bin/time -o "$W/rss" -f %M "$b" run "$SCEN" -j 1 --out "$W/run" "${ARGS[@]}" ${OWN[@]+"${OWN[@]}"} >/dev/null 2>&1 || true
+    python3 -c "import json,sys; print('round', sys.argv[2], '%.3e' % json.load(open(sys.argv[1]))['particle_steps_per_second'], end='')" \
       "$W/run/meta.json" "$b"
+    echo ", peak $(( $(tail -1 "$W/rss") * 1024 / 1000000 )) MB"
     if [ "$WHAT" = hertz ] || [ "$WHAT" = mindlin ] || [ "$WHAT" = rolling ]; then
       rm -rf "$W/run"
       "$b" run "$SECOND" -j 1 --out "$W/run" "${ARGS[@]}" "${EXTRA[@]}" >/dev/null 2>&1 || true

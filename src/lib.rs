@@ -11,6 +11,7 @@ pub mod command;
 pub mod console;
 pub mod engine;
 pub mod exec;
+pub mod memory;
 pub mod plan;
 pub mod report;
 pub mod scenario;

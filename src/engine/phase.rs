@@ -365,6 +365,9 @@ pub fn run_phase<R: StopRule>(
     resume: Option<Cursor>,
     shot: Option<&ShotStart>,
 ) -> PhaseOutcome {
+    // What was freed before the phase (a bed file's text, the preflight's
+    // tables) goes back to the system before the world is stepped.
+    crate::memory::release_freed();
     let dt = w.model.dt;
     let sample_every = steps_for(p.output.sample_every, dt);
     let frame_every = p.output.trajectory_every.map(|t| steps_for(t, dt));

@@ -511,7 +511,9 @@ fn run_into(
             BedSource::Compute => None,
         },
         git: store::GitState::current(),
-        preflight: Some(preflight_of(p)),
+        // (Filled in below, once the world is gone: it reads the bed file
+        // again.)
+        preflight: None,
         max_energy_residual: None,
         max_energy_residual_ratio: None,
         wall_time_min_s: Some(engine_s),
@@ -561,15 +563,6 @@ fn run_into(
                 + outcome.shot.as_ref().map_or(0, |o| o.steps);
             meta.particle_steps = outcome.particle_steps;
             meta.particle_steps_per_second = outcome.particle_steps as f64 / wall.max(1e-9);
-            let has_ball = !world.large.is_empty();
-            let mut df = store::series_frame(&sink.samples, has_ball).map_err(|source| {
-                StoreError::Polars {
-                    path: w.path("series.parquet").display().to_string(),
-                    source,
-                }
-            })?;
-            store::write_parquet(&w.path("series.parquet"), &mut df)?;
-            drop(df);
             // Both bed files streamed from the bodies as they are: no copy
             // of the bodies or of the text (at the run's end these copies
             // were its peak of memory).
@@ -590,8 +583,25 @@ fn run_into(
             store::write_atomic_with(&w.path("final.xyz"), |out| {
                 xyz::write_xyz(out, fin, side, world.time)
             })?;
+            // The world (its neighbour list, springs and pair slots: most
+            // of the run's memory) goes before Polars frames and encodes
+            // the series, so the run's peak is the stepping's, not the
+            // stepping's plus Parquet's.
+            let has_ball = !world.large.is_empty();
+            drop(world);
+            drop(prepared);
+            crate::memory::release_freed();
+            let mut df = store::series_frame(&sink.samples, has_ball).map_err(|source| {
+                StoreError::Polars {
+                    path: w.path("series.parquet").display().to_string(),
+                    source,
+                }
+            })?;
+            store::write_parquet(&w.path("series.parquet"), &mut df)?;
+            drop(df);
         }
     }
+    meta.preflight = Some(preflight_of(p));
     if let Some(why) = unrepeatable {
         meta.status = Status::Failed;
         meta.detail = why;
