@@ -188,6 +188,15 @@ pub fn repetition_seed(seed: u64, k: u32) -> u64 {
 /// guards and the sample interval).
 /// `None` when the run cannot share a bed (it writes a trajectory).
 pub fn bed_key(p: &Params) -> Option<String> {
+    bed_identity(p).map(|k| store::short_hash(&k))
+}
+
+/// What [`bed_key`] hashes: a JSON object of exactly what generation and
+/// settling read, each key named as in a scenario. Keys that only a
+/// non-default choice adds (`profile`, `bed.generator`, `ball`,
+/// `materials`, `pairs`) are absent otherwise, so the keys of beds that
+/// make no such choice stay as they were.
+pub fn bed_identity(p: &Params) -> Option<J> {
     // A trajectory records the settle too; a probe has no bed to settle.
     if p.output.trajectory_every.is_some() || p.probe.collision {
         return None;
@@ -214,7 +223,12 @@ pub fn bed_key(p: &Params) -> Option<String> {
         k.insert("profile".into(), J::String(p.profile.name().into()));
     }
     // The generator that made the bed, as it resolves (`bed.generator` or
-    // the profile's; only a non-default one is named, as above).
+    // the profile's; only a non-default one is named, as above), and not
+    // as written: `bed.generator = "layers"` written out is the default's
+    // bed, and shares its key.
+    if let Some(J::Object(bed)) = k.get_mut("bed") {
+        bed.remove("generator");
+    }
     let generator = p.bed_generator();
     if generator != BedGenerator::Layers {
         k.insert("bed.generator".into(), J::String(generator.name().into()));
@@ -273,7 +287,7 @@ pub fn bed_key(p: &Params) -> Option<String> {
             k.insert("pairs".into(), serde_json::to_value(given).ok()?);
         }
     }
-    Some(store::short_hash(&J::Object(k)))
+    Some(J::Object(k))
 }
 
 struct Ctx<'a> {

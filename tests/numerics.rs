@@ -935,10 +935,19 @@ fn the_preflight_takes_gravitys_length_whichever_way_it_points() {
     p.ball.gap = 0.2;
     let want = (3.0f64 * 3.0 + 10.0 * 0.2).sqrt();
     let mut seen = Vec::new();
-    for g in [[3.0, 4.0, 0.0], [0.0, -4.0, 3.0], [4.0, 0.0, -3.0], [0.0, 0.0, -5.0]] {
+    for g in [
+        [3.0, 4.0, 0.0],
+        [0.0, -4.0, 3.0],
+        [4.0, 0.0, -3.0],
+        [0.0, 0.0, -5.0],
+    ] {
         p.gravity.vector = g;
         let f = preflight::preflight(&p, None, (1e6, "test"));
-        let ball: Vec<_> = f.rows.iter().filter(|r| r.pair.starts_with("ball-")).collect();
+        let ball: Vec<_> = f
+            .rows
+            .iter()
+            .filter(|r| r.pair.starts_with("ball-"))
+            .collect();
         assert!(ball.len() >= 2, "{f}");
         for r in &ball {
             assert!(

@@ -1306,6 +1306,10 @@ fn axis_specs_expand_to_exact_values() {
         "{ logspace = [0, 1e6, 3] }",
         "{ logspace = [1e3, -1e6, 3] }",
         "{ logspace = [-1e3, 1e6, 3] }",
+        // Either bound at exactly 0 (plan.rs's `b > 0` → `b >= 0` let
+        // this one through, to a ln 0 and a last value of 0).
+        "{ logspace = [1e3, 0, 3] }",
+        "{ logspace = [0.0, 1e3, 2] }",
     ] {
         let e = axis_of("bead.kn", bad).unwrap_err();
         assert!(e.contains("bounds must be > 0"), "{bad}: {e}");
@@ -1490,4 +1494,97 @@ repetitions = 2
         key(&with_ball),
         key(&format!("{with_ball}[ball]\nkn = 1e6\n"))
     );
+}
+
+/// The bed key's optional entries appear only for the choice that adds
+/// them: `profile` for study-code (not for the default profile, nor for
+/// `profile = "default"` written out), `bed.generator` for a generator
+/// other than the layers (as it resolves: `generator = "layers"` written
+/// out is the default's bed and key; it was a key of its own, so the same
+/// bed settled twice), and the key of a default scene names neither, so
+/// the keys of beds cached before profiles and generators existed still
+/// find them. (Killed plan.rs's mutant `!p.profile.is_default()` →
+/// `p.profile.is_default()`: the study-code and default keys still
+/// differed, but every default key changed, tests/MUTANTS.md.)
+#[test]
+fn the_bed_key_names_a_profile_or_generator_only_when_not_the_default() {
+    let id = |text: &str| plan::bed_identity(&sc(text).unwrap().params).unwrap();
+    let base = "name = 'b'\n";
+    let plain = id(base);
+    let keys =
+        |v: &serde_json::Value| -> Vec<String> { v.as_object().unwrap().keys().cloned().collect() };
+    assert!(
+        !keys(&plain)
+            .iter()
+            .any(|k| k == "profile" || k == "bed.generator"),
+        "{:?}",
+        keys(&plain)
+    );
+    assert_eq!(id(&format!("profile = 'default'\n{base}")), plain);
+    let study = id(&format!("profile = 'study-code'\n{base}"));
+    assert_eq!(study["profile"], "study-code", "{:?}", keys(&study));
+    assert_eq!(study["bed.generator"], "study", "{:?}", keys(&study));
+    let generated = id(&format!("{base}[bed]\ngenerator = 'study'\n"));
+    assert_eq!(generated["bed.generator"], "study");
+    assert!(generated.get("profile").is_none());
+    assert_eq!(id(&format!("{base}[bed]\ngenerator = 'layers'\n")), plain);
+    // The key is the hash of exactly this identity.
+    let p = sc(base).unwrap().params;
+    assert_eq!(plan::bed_key(&p), Some(store::short_hash(&plain)));
+}
+
+/// `[[sweep.extra]]` points come after the product, one per table, each
+/// with a value for every axis key (a zipped group's too) and repeated like
+/// the others; a single `[sweep.extra]` table is one point; a point that
+/// misses an axis, sets a key that is not one, or is not a table is refused
+/// with the file and line. (Killed plan.rs's mutant deleting the
+/// single-table arm, tests/MUTANTS.md; no test named `sweep.extra` before.)
+#[test]
+fn sweep_extra_points_follow_the_product_and_name_what_they_miss() {
+    let base = r#"
+name = "x"
+repetitions = 2
+[sweep]
+"integrator.scheme" = ["beeman", "gear"]
+"ball.angle" = [80, 90]
+"#;
+    let p = expand(&sc(&format!(
+        "{base}[[sweep.extra]]\n\"integrator.scheme\" = \"verlet\"\n\"ball.angle\" = 45\n\
+         [[sweep.extra]]\n\"integrator.scheme\" = \"gear\"\n\"ball.angle\" = 30.5\n"
+    ))
+    .unwrap())
+    .unwrap();
+    assert_eq!((p.points, p.runs.len()), (6, 12));
+    let point = |k: usize| {
+        let r = &p.runs[2 * k];
+        assert_eq!((r.point, r.repetition), (k, 0));
+        assert_eq!(p.runs[2 * k + 1].seed, p.runs[1].seed, "common random numbers");
+        (r.params.integrator.scheme.name(), r.params.ball.angle)
+    };
+    assert_eq!(point(0), ("beeman", 80.0));
+    assert_eq!(point(3), ("gear", 90.0));
+    assert_eq!(point(4), ("verlet", 45.0));
+    assert_eq!(point(5), ("gear", 30.5));
+    // One table, not an array of them: one point.
+    let one = expand(&sc(&format!(
+        "{base}[sweep.extra]\n\"integrator.scheme\" = \"verlet\"\n\"ball.angle\" = 45\n"
+    ))
+    .unwrap())
+    .unwrap();
+    assert_eq!(one.points, 5);
+    assert_eq!(one.runs[8].params.ball.angle, 45.0);
+    // Refused, with the place.
+    let e = err(&format!("{base}[[sweep.extra]]\n\"ball.angle\" = 45\n"));
+    assert!(e.contains("s.toml") && e.contains("gives no value for the axis integrator.scheme"), "{e}");
+    let e = err(&format!(
+        "{base}[[sweep.extra]]\n\"integrator.scheme\" = \"verlet\"\n\"ball.angle\" = 45\n\"bead.kn\" = 1e6\n"
+    ));
+    assert!(e.contains("sets bead.kn, which is not a sweep axis"), "{e}");
+    let e = err(&format!("{base}extra = 3\n"));
+    assert!(e.contains("sweep.extra must be [[sweep.extra]] tables"), "{e}");
+    // And the value is checked as an axis value is.
+    let e = err(&format!(
+        "{base}[[sweep.extra]]\n\"integrator.scheme\" = \"nope\"\n\"ball.angle\" = 45\n"
+    ));
+    assert!(e.contains("s.toml"), "{e}");
 }

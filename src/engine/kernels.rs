@@ -743,3 +743,28 @@ fn switching<N: Normal>(
     let then = rs - unsafe { *xn.get(i) - *xn.get(j) }.norm();
     N::quadrature_error(c, then, xi_now)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::Ptr;
+
+    /// Unit-test builds check every index a pass takes through a `Ptr`
+    /// against the buffer's length (the guard `World`'s buffer tests rely
+    /// on): one past the end panics, the last entry does not.
+    #[test]
+    fn a_ptr_refuses_an_index_past_its_buffer_in_test_builds() {
+        let mut v = vec![0u8; 4];
+        let p = Ptr::new(&mut v);
+        // SAFETY: in bounds.
+        unsafe {
+            *p.at(3) = 1;
+            assert_eq!(p.slice(1, 3).len(), 3);
+        }
+        let past = |f: fn(Ptr<u8>)| std::panic::catch_unwind(|| f(p)).is_err();
+        // SAFETY: the checks panic before any access out of bounds.
+        assert!(past(|p| unsafe { *p.at(4) = 1 }));
+        assert!(past(|p| unsafe { _ = *p.get(4) }));
+        assert!(past(|p| unsafe { _ = p.slice(2, 3) }));
+        assert_eq!(v, [0, 0, 0, 1]);
+    }
+}
