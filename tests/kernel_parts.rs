@@ -171,3 +171,71 @@ fn a_snapshot_with_body_arrays_of_different_lengths_is_refused() {
         }
     }
 }
+
+/// A bead landing on the floor with a horizontal speed, Coulomb friction
+/// and a soft tangential wall spring (k_t = 1e3 N/m: its energy at the
+/// end, (μ m g)²/(2 k_t) at most, is a part in 10³ of the energy in play):
+/// it slides, then rocks about rolling, and every joule it loses is the floor's, so the
+/// book's share of the walls equals its whole dissipation to round-off,
+/// the wall springs' energy counted with the walls'. (Killed world.rs's
+/// `observe_energy` mutant that subtracted the wall springs' energy from
+/// the walls' elastic sum, tests/MUTANTS.md.)
+#[test]
+fn a_bead_sliding_on_the_floor_books_all_its_loss_to_the_walls() {
+    use cannonball::engine::run::Collect;
+    use cannonball::engine::simulate;
+    let mut p = common::bare();
+    p.contact.tangential = Tangential::Coulomb;
+    p.gravity.vector = [0.0, 0.0, -9.81];
+    p.container.floor = true;
+    p.wall.kt = 1e3;
+    p.bodies = vec![common::bead_spec(
+        [0.2, 0.2, 0.0255],
+        [0.5, 0.0, 0.0],
+        0.05,
+        0.085,
+    )];
+    p.stop.min_time = 0.2;
+    p.stop.max_time = 0.2;
+    let mut c = Collect::default();
+    let (o, _, w) = simulate(&p, None, &mut c).unwrap();
+    let e = o.shot.unwrap().energy;
+    println!("{e:?}, v {:?}, w {:?}", w.beads.v[0], w.beads.w[0]);
+    // It still moves on, slower (on the soft spring its contact point
+    // rocks about rolling).
+    let v = w.beads.v[0];
+    assert!(v.x > 0.2 && v.x < 0.45, "v {v:?}");
+    assert!(e.walls_j > 1e-3 && e.dissipated_j > 1e-3, "{e:?}");
+    assert!(
+        (e.walls_j - e.dissipated_j).abs() < 1e-9 * e.available_j,
+        "walls {:e} J, all {:e} J",
+        e.walls_j,
+        e.dissipated_j
+    );
+}
+
+/// A body escapes above `box.escape_height`, not at it: at exactly that
+/// height it is in, one float higher it is out, and below the floor or
+/// past a side wall likewise. (Killed world.rs's `escaped` mutant `>` →
+/// `>=`, tests/MUTANTS.md.)
+#[test]
+fn a_body_escapes_above_the_escape_height_not_at_it() {
+    use cannonball::engine::world::Model;
+    let mut p = common::bare();
+    p.container.walls = true;
+    p.container.floor = true;
+    let (h, side) = (p.container.escape_height, p.container.side);
+    let at = |z: f64, x: f64| {
+        let w = World::new(
+            Model::from_params(&p),
+            &[common::bead(1, [x, 0.2, z], [0.0; 3], 0.01, 1e-3)],
+        );
+        w.escaped(h)
+    };
+    assert_eq!(at(h, 0.2), None);
+    assert!(at(h.next_up(), 0.2).is_some_and(|s| s.contains("bead 1 left the box")));
+    assert_eq!(at(0.0, 0.2), None);
+    assert!(at(0.0f64.next_down(), 0.2).is_some());
+    assert_eq!(at(0.1, side), None);
+    assert!(at(0.1, side.next_up()).is_some());
+}

@@ -1548,17 +1548,23 @@ repetitions = 2
 "integrator.scheme" = ["beeman", "gear"]
 "ball.angle" = [80, 90]
 "#;
-    let p = expand(&sc(&format!(
-        "{base}[[sweep.extra]]\n\"integrator.scheme\" = \"verlet\"\n\"ball.angle\" = 45\n\
+    let p = expand(
+        &sc(&format!(
+            "{base}[[sweep.extra]]\n\"integrator.scheme\" = \"verlet\"\n\"ball.angle\" = 45\n\
          [[sweep.extra]]\n\"integrator.scheme\" = \"gear\"\n\"ball.angle\" = 30.5\n"
-    ))
-    .unwrap())
+        ))
+        .unwrap(),
+    )
     .unwrap();
     assert_eq!((p.points, p.runs.len()), (6, 12));
     let point = |k: usize| {
         let r = &p.runs[2 * k];
         assert_eq!((r.point, r.repetition), (k, 0));
-        assert_eq!(p.runs[2 * k + 1].seed, p.runs[1].seed, "common random numbers");
+        assert_eq!(
+            p.runs[2 * k + 1].seed,
+            p.runs[1].seed,
+            "common random numbers"
+        );
         (r.params.integrator.scheme.name(), r.params.ball.angle)
     };
     assert_eq!(point(0), ("beeman", 80.0));
@@ -1566,22 +1572,30 @@ repetitions = 2
     assert_eq!(point(4), ("verlet", 45.0));
     assert_eq!(point(5), ("gear", 30.5));
     // One table, not an array of them: one point.
-    let one = expand(&sc(&format!(
-        "{base}[sweep.extra]\n\"integrator.scheme\" = \"verlet\"\n\"ball.angle\" = 45\n"
-    ))
-    .unwrap())
+    let one = expand(
+        &sc(&format!(
+            "{base}[sweep.extra]\n\"integrator.scheme\" = \"verlet\"\n\"ball.angle\" = 45\n"
+        ))
+        .unwrap(),
+    )
     .unwrap();
     assert_eq!(one.points, 5);
     assert_eq!(one.runs[8].params.ball.angle, 45.0);
     // Refused, with the place.
     let e = err(&format!("{base}[[sweep.extra]]\n\"ball.angle\" = 45\n"));
-    assert!(e.contains("s.toml") && e.contains("gives no value for the axis integrator.scheme"), "{e}");
+    assert!(
+        e.contains("s.toml") && e.contains("gives no value for the axis integrator.scheme"),
+        "{e}"
+    );
     let e = err(&format!(
         "{base}[[sweep.extra]]\n\"integrator.scheme\" = \"verlet\"\n\"ball.angle\" = 45\n\"bead.kn\" = 1e6\n"
     ));
     assert!(e.contains("sets bead.kn, which is not a sweep axis"), "{e}");
     let e = err(&format!("{base}extra = 3\n"));
-    assert!(e.contains("sweep.extra must be [[sweep.extra]] tables"), "{e}");
+    assert!(
+        e.contains("sweep.extra must be [[sweep.extra]] tables"),
+        "{e}"
+    );
     // And the value is checked as an axis value is.
     let e = err(&format!(
         "{base}[[sweep.extra]]\n\"integrator.scheme\" = \"nope\"\n\"ball.angle\" = 45\n"
