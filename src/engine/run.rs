@@ -84,6 +84,9 @@ pub fn settle_phase(p: &Params, bodies: Vec<BodyInit>, sink: &mut dyn Sink) -> P
         };
     }
     let mut w = World::new(model, &bodies);
+    // The world holds the bodies now (a copy per bead of ~100 B, alive
+    // through the whole settle otherwise).
+    drop(bodies);
     let mut tee = Tee {
         inner: sink,
         kept: Vec::new(),
@@ -167,9 +170,8 @@ pub fn shot_phase(p: &Params, bed: &PreparedBed, sink: &mut dyn Sink) -> (PhaseO
     let tops = bed_top_of(&bed.bodies);
     let mut w = if p.ball.enabled {
         let id = bed.bodies.iter().map(|b| b.id).max().unwrap_or(0) + 1;
-        let mut all = bed.bodies.clone();
-        all.push(ball_body(p, tops.map(|t| t.0), id));
-        World::new(model, &all)
+        let ball = ball_body(p, tops.map(|t| t.0), id);
+        World::with(model, &bed.bodies, Some(&ball))
     } else {
         World::new(model, &bed.bodies)
     };

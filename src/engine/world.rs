@@ -152,20 +152,26 @@ pub struct World {
 impl World {
     /// Assemble a world from a model and bodies. Balls become large bodies.
     pub fn new(model: Model, bodies: &[BodyInit]) -> Self {
-        let mut beads: Vec<BodyInit> = bodies
-            .iter()
+        World::with(model, bodies, None)
+    }
+
+    /// [`World::new`] of `bodies` and one more body after them (the ball
+    /// added to a bed), without a copy of the whole bed to append it to.
+    pub fn with(model: Model, bodies: &[BodyInit], more: Option<&BodyInit>) -> Self {
+        let all = || bodies.iter().chain(more);
+        let mut beads: Vec<BodyInit> = all()
             .filter(|b| b.material == Material::Bead)
             .cloned()
             .collect();
         if beads.len() >= SERIAL_BELOW {
             spatial_order(&mut beads, model.gravity, model.skin);
         }
-        let large: Vec<BodyInit> = bodies
-            .iter()
+        let large: Vec<BodyInit> = all()
             .filter(|b| b.material == Material::Ball)
             .cloned()
             .collect();
         let mut w = World::assemble(model, &beads, &large);
+        drop(beads);
         w.init_accelerations();
         w
     }
