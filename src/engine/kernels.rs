@@ -11,7 +11,7 @@ use super::V3;
 use super::contact::{Normal, Tangential, contact_parts_then};
 use super::integrate::Scheme;
 use super::walls::wall_contacts;
-use super::world::World;
+use super::world::{NO_SLOT, World};
 
 /// Raw pointer for disjoint parallel writes: every index is written by
 /// exactly one task. It carries its length; unit-test builds check every
@@ -121,6 +121,7 @@ macro_rules! region_body {
         let n = $s.beads.len();
         let nl = &$s.nl;
         let wall_near = &$s.wall_near[..];
+        let wall_slot = &$s.wall_slot[..];
         let x_ref = &nl.x_ref;
         let (cand, cand_start) = (&$s.cand, &$s.cand_start);
         let lg = &$s.large;
@@ -471,16 +472,27 @@ macro_rules! region_body {
                 // Whether a wall may push on the body at either end of the
                 // step (near a plane now or then; always on the first).
                 let mut touched = $init;
-                if walls.any() {
-                    // The bead's wall springs: shear, then rolling (`Tangential::HW`).
-                    let (shear, roll) =
-                        unsafe { springs::<T, _>(wsh, i, &mut dummy, &mut no_roll) };
-                    // SAFETY: `wall_near` has a flag per bead whenever there
-                    // are walls (marked at every list build).
-                    if !$init && !unsafe { ld(wall_near, i) } {
-                        // Near no plane until the next list build (its
-                        // wall springs were cleared when it was marked so).
-                    } else if wall_book && !$init {
+                // SAFETY: `wall_near` has a flag per bead whenever there
+                // are walls (marked at every list build).
+                if walls.any() && ($init || unsafe { ld(wall_near, i) }) {
+                    // The bead's wall springs: shear, then rolling
+                    // (`Tangential::HW`); a bead with none stored (near no
+                    // wall: only at a run's first step, which tests every
+                    // bead) gets zero ones to write.
+                    // SAFETY: `wall_slot` has a slot per bead whenever the
+                    // model keeps history and there are walls.
+                    let at = if T::HISTORY {
+                        unsafe { ld(wall_slot, i) }
+                    } else {
+                        0
+                    };
+                    let (shear, roll) = if T::HISTORY && at == NO_SLOT {
+                        (dummy, no_roll) = ([V3::zeros(); 5], [V3::zeros(); 5]);
+                        (&mut dummy, &mut no_roll)
+                    } else {
+                        unsafe { springs::<T, _>(wsh, at as usize, &mut dummy, &mut no_roll) }
+                    };
+                    if wall_book && !$init {
                         // The planes near now or then: one test for both
                         // ends (most bodies are near none at either).
                         touched = walls.near_either(pos, &x_old, radius[i]);

@@ -302,7 +302,7 @@ impl World {
             x_ref: p3s(&self.nl.x_ref),
             nl_builds: self.nl.builds,
             shear: p3s(&self.shear),
-            wall_shear: five(&self.wall_shear),
+            wall_shear: five(&self.wall_springs_per_bead()),
             large_wall_shear: five(&self.large_wall_shear),
             large_shear: p3s(&self.large_shear),
             cand: self.cand.clone(),
@@ -349,7 +349,11 @@ impl World {
             }
         };
         check("shear", s.shear.len(), np * w.needs.history_width)?;
-        check("wall_shear", s.wall_shear.len(), w.wall_shear.len())?;
+        check(
+            "wall_shear",
+            s.wall_shear.len(),
+            w.wall_slot.len() * w.needs.history_width.max(1),
+        )?;
         check(
             "large_wall_shear",
             s.large_wall_shear.len(),
@@ -371,7 +375,7 @@ impl World {
                 .collect()
         };
         w.shear = v3s(&s.shear);
-        w.wall_shear = five(&s.wall_shear);
+        w.set_wall_springs_per_bead(five(&s.wall_shear));
         // (After the wall springs: the marking clears those of the beads
         // near no wall.)
         w.mark_wall_near();

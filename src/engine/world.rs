@@ -26,6 +26,9 @@ use super::neighbor::VerletList;
 use super::observe::{BallObs, Obs};
 use super::order::{SERIAL_BELOW, spatial_order};
 use super::schedule::Schedule;
+
+/// `World::wall_slot` of a bead without wall springs stored.
+pub(super) const NO_SLOT: u32 = u32::MAX;
 pub use super::walls::Walls;
 use crate::scenario::params::{
     Material, Normal as NormalKind, Profile, Rolling as RollingKind, Scheme as SchemeKind,
@@ -120,7 +123,17 @@ pub struct World {
     /// Tangential history per listed pair, per bead and wall, per large body
     /// and wall (empty unless the tangential model keeps history).
     pub(super) shear: Vec<V3>,
+    /// The wall springs of the beads that may touch a wall before the next
+    /// list build, `history_width` per bead, in bead order (see
+    /// [`World::mark_wall_near`]): bead `i`'s at `wall_slot[i]`. A bead
+    /// near no wall has none (its springs are zero), so a bed carries
+    /// springs for its beads along the walls, not for all of them.
     pub(super) wall_shear: Vec<[V3; 5]>,
+    /// Per bead, where its wall springs are in `wall_shear` (`NO_SLOT`:
+    /// none); empty unless the model keeps history and has walls.
+    pub(super) wall_slot: Vec<u32>,
+    /// The last build's `wall_shear`, kept for its capacity.
+    wall_shear_old: Vec<[V3; 5]>,
     pub(super) large_wall_shear: Vec<[V3; 5]>,
     /// Candidate beads of every large body, ascending: large body `b` has
     /// `cand[cand_start[b]..cand_start[b + 1]]`, with one force (torque,
@@ -201,7 +214,9 @@ impl World {
             f_own: vec![V3::zeros(); n],
             t_own: vec![V3::zeros(); sized(rot, n)],
             shear: Vec::new(),
-            wall_shear: vec![[V3::zeros(); 5]; sized(hist, n * hw)],
+            wall_shear: Vec::new(),
+            wall_slot: vec![NO_SLOT; sized(hist && model.walls.any(), n)],
+            wall_shear_old: Vec::new(),
             large_wall_shear: vec![[V3::zeros(); 5]; sized(hist, nl_ * hw)],
             cand: Vec::new(),
             cand_start: vec![0; nl_ + 1],
@@ -392,15 +407,52 @@ impl World {
             let (x, xn, r) = (&self.nl.x_ref[i], &b.xn[i], b.radius[i] + skin);
             walls.near_either(x, &b.x[i], r) || walls.near_either(x, xn, r)
         }));
-        // The wall springs of the beads near no wall are zeroed here: they
-        // touch none until the next list build, so the gather leaves them
-        // as they are (a contact's spring is zero once it has ended).
+        // The wall springs of the beads near no wall are dropped here (set
+        // to zero): they touch none until the next list build, so the
+        // gather never reads them (a contact's spring is zero once it has
+        // ended). The others keep theirs, or start at zero, in bead order.
+        if self.wall_slot.is_empty() {
+            return;
+        }
         let hw = self.needs.history_width.max(1);
-        for (s, &near) in self.wall_shear.chunks_exact_mut(hw).zip(&self.wall_near) {
-            if !near {
-                s.fill([V3::zeros(); 5]);
+        let mut pool = std::mem::take(&mut self.wall_shear_old);
+        pool.clear();
+        for (slot, &near) in self.wall_slot.iter_mut().zip(&self.wall_near) {
+            let old = *slot as usize;
+            *slot = NO_SLOT;
+            if near {
+                *slot = (pool.len() / hw) as u32;
+                match self.wall_shear.get(old * hw..(old + 1) * hw) {
+                    Some(s) => pool.extend_from_slice(s),
+                    None => pool.resize(pool.len() + hw, [V3::zeros(); 5]),
+                }
             }
         }
+        self.wall_shear_old = std::mem::replace(&mut self.wall_shear, pool);
+    }
+
+    /// The wall springs of every bead, `history_width` per bead (zero for
+    /// a bead that has none stored): the form a snapshot keeps.
+    pub(super) fn wall_springs_per_bead(&self) -> Vec<[V3; 5]> {
+        let hw = self.needs.history_width.max(1);
+        let mut all = vec![[V3::zeros(); 5]; self.wall_slot.len() * hw];
+        for (i, &slot) in self.wall_slot.iter().enumerate() {
+            let at = slot as usize * hw;
+            if let Some(s) = self.wall_shear.get(at..at + hw) {
+                all[i * hw..(i + 1) * hw].copy_from_slice(s);
+            }
+        }
+        all
+    }
+
+    /// Every bead's wall springs from their per-bead form (a snapshot's);
+    /// the next [`World::mark_wall_near`] keeps those of the beads near a
+    /// wall.
+    pub(super) fn set_wall_springs_per_bead(&mut self, all: Vec<[V3; 5]>) {
+        for (i, slot) in self.wall_slot.iter_mut().enumerate() {
+            *slot = i as u32;
+        }
+        self.wall_shear = all;
     }
 
     /// Threads a step may use: the current rayon pool, or one below
@@ -514,6 +566,8 @@ impl World {
             let roll = if hw > 1 { v.get(at * hw + 1) } else { None };
             v.get(at * hw).map(|s| (s, roll))
         }
+        // The springs of a bead that has none stored (near no wall).
+        let zero = [V3::zeros(); 5];
         fn walls_of(
             v: &[[V3; 5]],
             at: usize,
@@ -535,7 +589,9 @@ impl World {
             for &(slot, axis, pos, sign) in c.walls.planes() {
                 let xi = b.radius[i] - sign * (b.x[i][axis] - pos);
                 if xi > 0.0 {
-                    let s = walls_of(&self.wall_shear, i, slot, hw);
+                    let at = self.wall_slot.get(i).map_or(NO_SLOT, |&s| s);
+                    let s = walls_of(&self.wall_shear, at as usize, slot, hw)
+                        .or(Some((&zero[slot], (hw > 1).then_some(&zero[slot]))));
                     elastic_walls += note(xi, 2.0 * b.radius[i], &c.bead_wall, b.radius[i], s);
                 }
             }
@@ -783,6 +839,62 @@ mod tests {
         ball.pos.z -= p.ball.gap + 0.01;
         w.add_large(ball);
         w
+    }
+
+    /// Only the beads near a wall carry wall springs, and a bead's springs
+    /// survive a list build while it stays near: a bead sliding on the
+    /// floor steps alike with and without a rebuild in between, and a bead
+    /// in mid-air, far from every wall, has none stored.
+    #[test]
+    fn wall_springs_are_stored_for_beads_near_a_wall_and_kept_over_a_build() {
+        use crate::scenario::params::Material;
+        let mut p = Params::default();
+        p.contact.tangential = TangentialKind::Coulomb;
+        let r = 0.0075;
+        let bead = |id: u32, pos: V3, vel: V3| BodyInit {
+            id,
+            pos,
+            vel,
+            omega: V3::zeros(),
+            radius: r,
+            mass: 0.085,
+            material: Material::Bead,
+        };
+        let beads = [
+            bead(0, V3::new(0.2, 0.2, r - 1e-5), V3::new(0.02, 0.0, 0.0)),
+            bead(1, V3::new(0.2, 0.2, 0.2), V3::zeros()),
+        ];
+        let mut w = World::new(Model::from_params(&p), &beads);
+        for _ in 0..20 {
+            w.step();
+        }
+        let hw = w.needs.history_width.max(1);
+        assert_eq!(w.wall_slot[1], NO_SLOT, "the bead in mid-air");
+        assert_eq!(w.wall_shear.len(), hw, "one bead's springs");
+        let at = w.wall_slot[0] as usize * hw;
+        let floor = w.wall_shear[at];
+        assert!(floor.iter().any(|s| s.norm() > 0.0), "{floor:?}");
+        let mut rebuilt = w.clone();
+        rebuilt.list_dirty = true;
+        let builds = rebuilt.counters.list_builds;
+        for _ in 0..5 {
+            w.step();
+            rebuilt.step();
+        }
+        assert_eq!(rebuilt.counters.list_builds, builds + 1);
+        assert_eq!(w.counters.list_builds, builds);
+        let (a, b) = (
+            w.wall_slot[0] as usize * hw,
+            rebuilt.wall_slot[0] as usize * hw,
+        );
+        assert_eq!(w.wall_shear[a], rebuilt.wall_shear[b]);
+        assert_eq!(w.beads.x, rebuilt.beads.x);
+        assert_ne!(w.wall_shear[a], floor, "the spring moved on");
+        // A snapshot keeps every bead's springs, zero for the bead in the air.
+        let all = w.wall_springs_per_bead();
+        assert_eq!(all.len(), 2 * hw);
+        assert_eq!(all[0], w.wall_shear[a]);
+        assert_eq!(all[hw], [V3::zeros(); 5]);
     }
 
     #[test]
