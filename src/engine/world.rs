@@ -418,12 +418,12 @@ impl World {
         let mut pool = std::mem::take(&mut self.wall_shear_old);
         pool.clear();
         for (slot, &near) in self.wall_slot.iter_mut().zip(&self.wall_near) {
-            let old = *slot as usize;
+            let old = (*slot != NO_SLOT).then(|| *slot as usize * hw);
             *slot = NO_SLOT;
             if near {
                 *slot = (pool.len() / hw) as u32;
-                match self.wall_shear.get(old * hw..(old + 1) * hw) {
-                    Some(s) => pool.extend_from_slice(s),
+                match old {
+                    Some(at) => pool.extend_from_slice(&self.wall_shear[at..at + hw]),
                     None => pool.resize(pool.len() + hw, [V3::zeros(); 5]),
                 }
             }
@@ -436,13 +436,21 @@ impl World {
     pub(super) fn wall_springs_per_bead(&self) -> Vec<[V3; 5]> {
         let hw = self.needs.history_width.max(1);
         let mut all = vec![[V3::zeros(); 5]; self.wall_slot.len() * hw];
-        for (i, &slot) in self.wall_slot.iter().enumerate() {
-            let at = slot as usize * hw;
-            if let Some(s) = self.wall_shear.get(at..at + hw) {
-                all[i * hw..(i + 1) * hw].copy_from_slice(s);
+        for (i, s) in all.chunks_exact_mut(hw).enumerate() {
+            if let Some(at) = self.wall_slot_of(i) {
+                s.copy_from_slice(&self.wall_shear[at * hw..(at + 1) * hw]);
             }
         }
         all
+    }
+
+    /// Where bead `i`'s wall springs are in `wall_shear` (in units of
+    /// `history_width`), if it has any stored.
+    fn wall_slot_of(&self, i: usize) -> Option<usize> {
+        self.wall_slot
+            .get(i)
+            .filter(|&&s| s != NO_SLOT)
+            .map(|&s| s as usize)
     }
 
     /// Every bead's wall springs from their per-bead form (a snapshot's);
@@ -566,8 +574,9 @@ impl World {
             let roll = if hw > 1 { v.get(at * hw + 1) } else { None };
             v.get(at * hw).map(|s| (s, roll))
         }
-        // The springs of a bead that has none stored (near no wall).
-        let zero = [V3::zeros(); 5];
+        // The springs of a bead that has none stored (near no wall), where
+        // the model keeps any.
+        let (zero, hist_kept) = ([V3::zeros(); 5], self.needs.history);
         fn walls_of(
             v: &[[V3; 5]],
             at: usize,
@@ -589,9 +598,10 @@ impl World {
             for &(slot, axis, pos, sign) in c.walls.planes() {
                 let xi = b.radius[i] - sign * (b.x[i][axis] - pos);
                 if xi > 0.0 {
-                    let at = self.wall_slot.get(i).map_or(NO_SLOT, |&s| s);
-                    let s = walls_of(&self.wall_shear, at as usize, slot, hw)
-                        .or(Some((&zero[slot], (hw > 1).then_some(&zero[slot]))));
+                    let s = match self.wall_slot_of(i) {
+                        Some(at) => walls_of(&self.wall_shear, at, slot, hw),
+                        None => hist_kept.then_some((&zero[slot], (hw > 1).then_some(&zero[slot]))),
+                    };
                     elastic_walls += note(xi, 2.0 * b.radius[i], &c.bead_wall, b.radius[i], s);
                 }
             }
