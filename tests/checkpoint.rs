@@ -378,12 +378,15 @@ fn kill_and_continue(tag: &str, sets: &[&str], form: Out) {
     assert!(plain.join("meta.json").exists(), "{o:?}");
     let out = d.join("ckpt");
     // Killed at a step this test chooses, not by a race with the clock
-    // (`CANNONBALL_TEST_DIE_AT`): a checkpoint of the shot at 0.2 s (a
+    // (`CANNONBALL_TEST_DIE_AT`): a checkpoint of the shot at 0.1 s (a
     // settle checkpoint would do as well; the shot's is the harder case: it
-    // carries the bed), then death at 0.25 s, after trajectory frames the
-    // continued run must not keep (it writes them again).
+    // carries the bed), then death at 0.15 s, after trajectory frames the
+    // continued run must not keep (it writes them again). Well before the
+    // run's end: the Beeman run's 20 m/s impact throws a bead out of the
+    // box near shot t = 0.25 s (when exactly moves with the last bits of
+    // the force sums: 0.251 s before the in-block sums, 0.246 s since).
     let o = args(&out, true)
-        .env("CANNONBALL_TEST_DIE_AT", "shot:20000:25000")
+        .env("CANNONBALL_TEST_DIE_AT", "shot:10000:15000")
         .output()
         .unwrap();
     {
@@ -411,8 +414,8 @@ fn kill_and_continue(tag: &str, sets: &[&str], form: Out) {
         .collect();
     assert_eq!(
         ckpt,
-        [(Phase::Shot, 20000, traj)],
-        "one checkpoint, at the shot's step 20000 (frames after it: {traj})"
+        [(Phase::Shot, 10000, traj)],
+        "one checkpoint, at the shot's step 10000 (frames after it: {traj})"
     );
     assert!(!out.exists(), "the killed run was stored");
     let left = partials(&out);

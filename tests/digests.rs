@@ -3,7 +3,12 @@
 //! integrators became sub-model slots: SHA-256 digests of whole runs
 //! (every sample's observables and the final state, as bit patterns), pinned
 //! from the engine at commit ef8563e (the elastic energy of Coulomb runs is
-//! left out: it now includes the tangential springs).
+//! left out: it now includes the tangential springs), and pinned again
+//! when issue 21 summed each bead's pairs within its block of the list in
+//! the pair pass: the same forces added in another order, so the runs
+//! differ from the last bits on (a 20 000-bead shot's positions within
+//! 4e-18 m of the old order's after 20 steps, a falling 1600-bead bed's
+//! bit-identical until its first contacts; chaos grows the rest).
 
 use cannonball::engine::run::Collect;
 use cannonball::engine::simulate;
@@ -74,25 +79,25 @@ const PINNED: [(Scheme, Tangential, usize, &str); 4] = [
         Scheme::Beeman,
         Tangential::Paper,
         300,
-        "7f89357b6d855f562989f9a6",
+        "e8570dcba1c6a75be64d5e82",
     ),
     (
         Scheme::Verlet,
         Tangential::Paper,
         300,
-        "40bc3f8ec93dd812958154de",
+        "c171fd895715bd94e5662bcc",
     ),
     (
         Scheme::Beeman,
         Tangential::Coulomb,
         300,
-        "77ea05db7ad3d968e3df96ba",
+        "04dc2ee9d2d5b103db235dac",
     ),
     (
         Scheme::Verlet,
         Tangential::Coulomb,
         1200,
-        "1da9d17ac5ba4fc45f8bc11e",
+        "8742843bb64ee5a8f04f7666",
     ),
 ];
 

@@ -6,7 +6,7 @@
 //! that says yes too often, changes no result.
 
 use cannonball::engine::V3;
-use cannonball::engine::neighbor::{CellGrid, VerletList};
+use cannonball::engine::neighbor::{CellGrid, IN_BLOCK, VerletList, block_count};
 use cannonball::engine::walls::Walls;
 
 /// A small deterministic generator (uniform in [0, 1)).
@@ -74,22 +74,62 @@ fn check_list(l: &VerletList, x: &[V3], r: &[f64], skin: f64, what: &str) {
     }
     let total: usize = want.iter().map(Vec::len).sum();
     assert_eq!((l.nbr.len(), l.pairs()), (total, total), "{what}");
-    // The reverse lists: for each body j, the slots k with nbr[k] = j,
-    // ascending; rev_slot[k] is where k sits in them.
+    let total_pairs = |l: &VerletList| l.nbr.len();
+    // The blocks: contiguous, covering every body, their count the bed's
+    // alone, each about an equal share of the pair work.
+    let nb = block_count(n);
+    assert_eq!(l.blocks.len(), nb + 1, "{what}: blocks");
+    assert_eq!((l.blocks[0], l.blocks[nb]), (0, n as u32), "{what}: blocks");
+    assert!(
+        l.blocks.windows(2).all(|w| w[0] <= w[1]),
+        "{what}: {:?}",
+        l.blocks
+    );
+    let total: u64 = (0..n).map(|i| l.weight(i)).sum();
+    let heaviest = (0..n).map(|i| l.weight(i)).max().unwrap_or(0);
+    for b in 0..nb {
+        let w: u64 = (l.blocks[b]..l.blocks[b + 1])
+            .map(|i| l.weight(i as usize))
+            .sum();
+        assert!(
+            w <= total / nb as u64 + heaviest,
+            "{what}: block {b} holds {w} of {total}"
+        );
+    }
+    let block = |i: usize| l.blocks.partition_point(|&s| s as usize <= i) - 1;
+    // The slots: a pair across blocks (every pair, without in-block sums)
+    // has one, in the reverse list of its second body, in ascending pair
+    // order; a pair within a block has none.
     assert_eq!(l.rev_start.len(), n + 1, "{what}: rev_start");
     assert_eq!(l.rev_start[0], 0, "{what}");
-    for j in 0..n {
-        let got = &l.rev[l.rev_start[j] as usize..l.rev_start[j + 1] as usize];
-        let want: Vec<u32> = (0..l.nbr.len() as u32)
-            .filter(|&k| l.nbr[k as usize] == j as u32)
-            .collect();
-        assert_eq!(got, &want[..], "{what}: reverse list of {j}");
+    assert_eq!(l.rev_slot.len(), total_pairs(l), "{what}");
+    let mut slot_of = vec![usize::MAX; l.slots()];
+    for i in 0..n {
+        for k in l.start[i] as usize..l.start[i + 1] as usize {
+            let j = l.nbr[k] as usize;
+            let apart = !l.in_block || block(j) != block(i);
+            if !apart {
+                assert_eq!(l.rev_slot[k], IN_BLOCK, "{what}: pair {i}-{j}");
+                continue;
+            }
+            let s = l.rev_slot[k] as usize;
+            assert!(
+                (l.rev_start[j] as usize..l.rev_start[j + 1] as usize).contains(&s),
+                "{what}: slot of pair {i}-{j}"
+            );
+            assert_eq!(slot_of[s], usize::MAX, "{what}: slot {s} twice");
+            slot_of[s] = k;
+        }
     }
-    assert_eq!((l.rev.len(), l.rev_slot.len()), (total, total), "{what}");
-    for k in 0..total {
-        assert_eq!(
-            l.rev[l.rev_slot[k] as usize] as usize, k,
-            "{what}: rev_slot {k}"
+    for j in 0..n {
+        let got = &slot_of[l.rev_start[j] as usize..l.rev_start[j + 1] as usize];
+        assert!(
+            got.windows(2).all(|w| w[0] < w[1]),
+            "{what}: reverse list of {j}"
+        );
+        assert!(
+            got.iter().all(|&k| k != usize::MAX),
+            "{what}: reverse list of {j}"
         );
     }
     assert_eq!(l.x_ref, x, "{what}: reference positions");
@@ -99,10 +139,20 @@ fn check_list(l: &VerletList, x: &[V3], r: &[f64], skin: f64, what: &str) {
 fn the_verlet_list_is_every_pair_within_the_cut_once_with_its_reverse_index() {
     let skin = 0.002;
     // 700 beads: three chunks of the parallel search (256 each); 100 and
-    // 1 and 0: one chunk, and the degenerate lists.
-    for (n, side) in [(700, 0.12), (100, 0.06), (2, 0.01), (1, 0.05), (0, 0.05)] {
+    // 1 and 0: one chunk, and the degenerate lists; 2500 beads: eight
+    // blocks. Pairs within a block summed where computed, and not.
+    for (n, side, in_block) in [
+        (700, 0.12, true),
+        (100, 0.06, true),
+        (2, 0.01, true),
+        (1, 0.05, true),
+        (0, 0.05, true),
+        (2500, 0.16, true),
+        (2500, 0.16, false),
+        (700, 0.12, false),
+    ] {
         let (x, r) = beads(n, side, 7 + n as u64);
-        let mut l = VerletList::new(skin);
+        let mut l = VerletList::new(skin, in_block);
         l.build(&x, &r, None);
         check_list(&l, &x, &r, skin, &format!("{n} beads"));
         assert_eq!(l.builds, 1);
@@ -133,7 +183,7 @@ fn the_verlet_list_is_every_pair_within_the_cut_once_with_its_reverse_index() {
         (cut * 1.01, false),
     ] {
         let x = [V3::zeros(), V3::new(d, 0.0, 0.0)];
-        let mut l = VerletList::new(skin);
+        let mut l = VerletList::new(skin, true);
         l.build(&x, &r, None);
         assert_eq!(l.pairs(), listed as usize, "d = {d}");
     }
@@ -141,7 +191,7 @@ fn the_verlet_list_is_every_pair_within_the_cut_once_with_its_reverse_index() {
     // and the list is still every pair.
     let (mut x, r) = beads(300, 0.08, 3);
     x[17] = V3::new(50.0, -20.0, 7.0);
-    let mut l = VerletList::new(skin);
+    let mut l = VerletList::new(skin, true);
     l.build(&x, &r, None);
     check_list(&l, &x, &r, skin, "one far body");
     let g = &l.grid;
@@ -156,7 +206,7 @@ fn a_rebuild_keeps_the_history_of_pairs_that_stay_and_zeroes_new_ones() {
     let skin = 0.002;
     for (n, hw) in [(400, 1), (60, 1), (400, 2), (60, 2)] {
         let (x, r) = beads(n, 0.08, 5);
-        let mut l = VerletList::new(skin);
+        let mut l = VerletList::new(skin, true);
         let mut h = Vec::new();
         l.build(&x, &r, Some((&mut h, hw)));
         // A first build has no old pairs: every value zero.

@@ -850,3 +850,56 @@ fn paper_friction_is_kt_xi_against_the_slip() {
         }
     }
 }
+
+/// A dense, jostling gas of 2016 beads, no walls or gravity: the bed is cut
+/// into eight blocks of the list (it has over 1000 beads), so its pairs are
+/// summed both ways, within a block where the pair pass meets them and
+/// across blocks through their slots. Every pair force is felt equal and
+/// opposite either way: the momentum stays what it was to rounding.
+#[test]
+fn a_gas_cut_into_blocks_keeps_its_momentum() {
+    let (d, m, gap) = (0.02, 0.05, 0.0195);
+    let mut seed = 12345u64;
+    let mut rnd = move || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    let mut bodies = Vec::new();
+    for k in 0..14 {
+        for j in 0..12 {
+            for i in 0..12 {
+                let pos = [i as f64 * gap, j as f64 * gap, k as f64 * gap];
+                let vel = [rnd(), rnd(), rnd()];
+                bodies.push(bead(bodies.len() as u32, pos, vel, d, m));
+            }
+        }
+    }
+    for (scheme, tangential) in [
+        (Scheme::Verlet, Tangential::Coulomb),
+        (Scheme::Beeman, Tangential::Paper),
+    ] {
+        let mut p = bare();
+        p.contact.tangential = tangential;
+        p.integrator.scheme = scheme;
+        p.integrator.dt = 1e-5;
+        let mut w = world(&p, &bodies);
+        let p0 = momentum(&w);
+        let scale: f64 = bodies.iter().map(|b| b.mass * b.vel.norm()).sum();
+        let mut touching = 0;
+        for _ in 0..300 {
+            w.step();
+            touching = touching.max(w.observe(None).contacts);
+        }
+        // Every bead starts overlapping its lattice neighbours.
+        assert!(touching > 5000, "{scheme:?}: {touching} contacts");
+        let dp = (momentum(&w) - p0).norm() / scale;
+        assert!(dp < 1e-13, "{scheme:?} {tangential:?}: momentum changed by {dp}");
+        // And the gas moved: the forces were felt.
+        let moved = (0..w.beads.len())
+            .filter(|&i| (w.beads.v[i] - bodies[w.beads.id[i] as usize].vel).norm() > 0.01)
+            .count();
+        assert!(moved > 1000, "{scheme:?}: {moved} beads moved");
+    }
+}

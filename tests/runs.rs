@@ -914,7 +914,7 @@ fn the_identical_check_names_every_part_of_the_state_that_differs() {
         ("cand", |s| s.cand.nudge()),
         ("cand_start", |s| s.cand_start.nudge()),
         ("cand_ref", |s| s.cand_ref.nudge()),
-        ("fpair", |s| s.fpair.nudge()),
+        ("touched", |s| s.touched.nudge()),
         ("cand_f", |s| s.cand_f.nudge()),
     ];
     let mut edits: Vec<Named> = Vec::new();

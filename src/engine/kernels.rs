@@ -10,6 +10,7 @@ use std::ops::Range;
 use super::V3;
 use super::contact::{Normal, Tangential, contact_parts_then};
 use super::integrate::Scheme;
+use super::neighbor::IN_BLOCK;
 use super::walls::wall_contacts;
 use super::world::{NO_SLOT, World};
 
@@ -133,8 +134,11 @@ macro_rules! region_body {
         // that correct positions (gather pass, own beads only).
         let xs = Ptr::new(&mut b.x);
         // Written by the pair pass (each slot by the chunk of its bead).
-        // A pair's slot: its force, then (rotating models) n × F_t, side
-        // by side, so a slot is one place in memory, not two.
+        // A pair across blocks has a slot: its force, then (rotating
+        // models) n × F_t, side by side, so a slot is one place in memory,
+        // not two. `f_own`/`t_own` are each bead's sums so far: those of
+        // the pairs within its block (the pair pass), then its large
+        // bodies' (zeroed by the gather once read).
         let st = if T::ROTATION { 2 } else { 1 };
         let fp = Ptr::new(&mut $s.fpair);
         let sp = Ptr::new(&mut $s.shear);
@@ -172,7 +176,9 @@ macro_rules! region_body {
         let wsh = Ptr::new(&mut $s.wall_shear);
         // SAFETY (every Ptr use below): a chunk writes only the entries of
         // its own beads (pair slots are stored under their first bead's
-        // reverse slot, candidate slots under their bead), entries written
+        // reverse slot, candidate slots under their bead; a pair-pass chunk
+        // is whole blocks, and a pair without a slot has both beads in one
+        // block, so the sums of its second bead are the chunk's), entries written
         // in one pass are read only after the barrier, `vp`/`wp` are read in
         // the pair pass and written in the gather pass only, and `x` is
         // written (by schemes that correct positions) in the gather pass
@@ -232,10 +238,13 @@ macro_rules! region_body {
                                 if was {
                                     e_i += switching::<N>(&coef(), xn, i, j, rs, rs - r2.sqrt());
                                 }
-                                let slot = unsafe { ld(&nl.rev_slot, k) } as usize;
-                                unsafe { *fp.at(slot * st) = V3::zeros() };
-                                if T::ROTATION {
-                                    unsafe { *fp.at(slot * st + 1) = V3::zeros() };
+                                let slot = unsafe { ld(&nl.rev_slot, k) };
+                                if slot != IN_BLOCK {
+                                    let slot = slot as usize;
+                                    unsafe { *fp.at(slot * st) = V3::zeros() };
+                                    if T::ROTATION {
+                                        unsafe { *fp.at(slot * st + 1) = V3::zeros() };
+                                    }
                                 }
                             }
                             if T::HISTORY && *held & HELD_SHEAR != 0 {
@@ -245,8 +254,6 @@ macro_rules! region_body {
                         }
                         continue;
                     }
-                    let slot = unsafe { ld(&nl.rev_slot, k) } as usize;
-                    let f = unsafe { fp.at(slot * st) };
                     *held = if T::HISTORY {
                         HELD_FORCE | HELD_SHEAR
                     } else {
@@ -282,6 +289,7 @@ macro_rules! region_body {
                     } else {
                         V3::zeros()
                     };
+                    let k_at = k;
                     let k = contact_parts_then::<N, T, DAMP, CLAMP>(
                         &cc,
                         rs - r,
@@ -294,28 +302,40 @@ macro_rules! region_body {
                         &w_rel,
                         ri * rj / rs,
                     );
-                    *f = k.force;
                     f_i += k.force;
                     if DAMP {
                         p_i += k.normal_power;
                     }
-                    if T::ROTATION {
-                        // The gather turns a slot's n × F_t into −R n × F_t:
-                        // a rolling couple M on i (−M on j) rides in it as
-                        // −M/R_i on i's side and M/R_j on j's.
-                        if T::ROLLING {
-                            unsafe { *fp.at(slot * st + 1) = k.torque + k.rolling / rj };
-                            t_i += k.torque - k.rolling / ri;
-                        } else {
-                            unsafe { *fp.at(slot * st + 1) = k.torque };
-                            t_i += k.torque;
+                    // The gather turns n × F_t into −R n × F_t: a rolling
+                    // couple M on i (−M on j) rides in it as −M/R_i on i's
+                    // side and M/R_j on j's.
+                    let t_j = if T::ROLLING {
+                        t_i += k.torque - k.rolling / ri;
+                        k.torque + k.rolling / rj
+                    } else {
+                        t_i += k.torque;
+                        k.torque
+                    };
+                    let slot = unsafe { ld(&nl.rev_slot, k_at) };
+                    if slot == IN_BLOCK {
+                        // Bead j's sums, in ascending order of i.
+                        unsafe { *fo.at(j) -= k.force };
+                        if T::ROTATION {
+                            unsafe { *to.at(j) += t_j };
+                        }
+                    } else {
+                        let slot = slot as usize;
+                        unsafe { *fp.at(slot * st) = k.force };
+                        if T::ROTATION {
+                            unsafe { *fp.at(slot * st + 1) = t_j };
                         }
                     }
                 }
                 unsafe {
-                    *fo.at(i) = f_i;
+                    // After the pairs of the block's earlier beads with i.
+                    *fo.at(i) += f_i;
                     if T::ROTATION {
-                        *to.at(i) = t_i;
+                        *to.at(i) += t_i;
                     }
                     if DAMP && !$init {
                         *dash.at(i) += p_i * dt;
@@ -441,11 +461,13 @@ macro_rules! region_body {
                 &[]
             };
             for i in range {
-                // Own pairs first (summed in the pair pass), then the
-                // pairs where this bead is second, in ascending pair order.
-                let mut f = unsafe { *fo.get(i) };
+                // The sums of the pair pass (the pairs within the block, the
+                // large bodies), left zero for the next step; then the
+                // pairs across blocks where this bead is second, in
+                // ascending pair order.
+                let mut f = std::mem::replace(unsafe { fo.at(i) }, V3::zeros());
                 let mut tq = if T::ROTATION {
-                    unsafe { *to.get(i) }
+                    std::mem::replace(unsafe { to.at(i) }, V3::zeros())
                 } else {
                     V3::zeros()
                 };

@@ -116,17 +116,43 @@ impl CellGrid {
     }
 }
 
+/// `rev_slot` of a pair summed where it is computed: both bodies in one
+/// block of a list that sums them so (see [`VerletList::blocks`]).
+pub const IN_BLOCK: u32 = u32::MAX;
+
+/// Blocks of the beads a list cuts for a bed of `n`: one below
+/// `order::SERIAL_BELOW` beads (they step serially), else at least 8 (up
+/// to 8 threads share the pair pass) and one per 65 536 beads beyond. It
+/// depends on the bed alone, never on the thread count.
+pub fn block_count(n: usize) -> usize {
+    if n < super::order::SERIAL_BELOW {
+        1
+    } else {
+        (n / 65_536).clamp(8, 255)
+    }
+}
+
 /// Half Verlet list in CSR form: the partners j > i of body i are
-/// `nbr[start[i]..start[i+1]]`, ascending. `rev` lists, for each body j, the
-/// pair slots k where j is the second body, in ascending k.
+/// `nbr[start[i]..start[i+1]]`, ascending.
+///
+/// The bodies are cut into `blocks` of contiguous bodies with about equal
+/// pair work, fixed by the list alone (never by the thread count). A pair
+/// of two bodies in one block is summed into both bodies' totals where it
+/// is computed, by whoever runs the block (`rev_slot` is `IN_BLOCK`); a
+/// pair across blocks (or every pair, when `in_block` is off) has a slot of
+/// its own, in the reverse lists: for each body j, `rev_start[j]..
+/// rev_start[j + 1]` are the slots of the pairs where j is the second body,
+/// in ascending pair order, and pair k has slot `rev_slot[k]`.
 #[derive(Debug, Default, Clone)]
 pub struct VerletList {
     pub start: Vec<u32>,
     pub nbr: Vec<u32>,
     pub rev_start: Vec<u32>,
-    pub rev: Vec<u32>,
-    /// Inverse of `rev`: pair k is entry `rev_slot[k]` of the reverse lists.
     pub rev_slot: Vec<u32>,
+    /// Block boundaries: block `b` is bodies `blocks[b]..blocks[b + 1]`.
+    pub blocks: Vec<u32>,
+    /// Whether pairs within a block are summed where computed (no slot).
+    pub in_block: bool,
     /// Listed pairs of each body that touched at the build (a cost estimate).
     pub touching: Vec<u32>,
     /// Positions at the last build.
@@ -138,7 +164,12 @@ pub struct VerletList {
     old_start: Vec<u32>,
     old_nbr: Vec<u32>,
     chunks: Vec<ChunkBuf>,
-    hist_scratch: Vec<V3>,
+    /// The springs carried over a rebuild: those that hold anything, with
+    /// the partner of each, `carry_start` per body (a touching pair's
+    /// worth, not a listed one's).
+    carry: Vec<V3>,
+    carry_j: Vec<u32>,
+    carry_start: Vec<u32>,
 }
 
 /// Per-chunk scratch of a parallel list build.
@@ -150,15 +181,28 @@ struct ChunkBuf {
 }
 
 impl VerletList {
-    pub fn new(skin: f64) -> Self {
+    /// A list with this skin; `in_block` as [`VerletList::in_block`].
+    pub fn new(skin: f64, in_block: bool) -> Self {
         VerletList {
             skin,
+            in_block,
             ..Default::default()
         }
     }
 
     pub fn pairs(&self) -> usize {
         self.nbr.len()
+    }
+
+    /// Pairs with a slot of their own (across blocks, or all of them).
+    pub fn slots(&self) -> usize {
+        self.rev_start.last().copied().unwrap_or(0) as usize
+    }
+
+    /// The pair pass's estimate of bead `i`'s work: a touching pair costs
+    /// about four times a listed one that is apart.
+    pub fn weight(&self, i: usize) -> u64 {
+        (self.start[i + 1] - self.start[i] + 3 * self.touching[i]) as u64 + 1
     }
 
     /// Rebuild from positions `x` with radii `r`. When `history` is given
@@ -242,21 +286,45 @@ impl VerletList {
             self.nbr.extend_from_slice(&buf.nbr);
         }
         if let Some((h, hw)) = history {
-            let mut new_h = std::mem::take(&mut self.hist_scratch);
-            new_h.clear();
-            new_h.resize(self.nbr.len() * hw, V3::zeros());
+            // The springs that hold anything (any bit set, a signed zero
+            // too), set aside with their pairs; the others are zero, as
+            // every new pair's starts.
+            self.carry.clear();
+            self.carry_j.clear();
+            self.carry_start.clear();
             if self.old_start.len() == n + 1 {
+                self.carry_start.push(0);
                 for i in 0..n {
-                    let (os, oe) = (self.old_start[i] as usize, self.old_start[i + 1] as usize);
+                    for a in self.old_start[i] as usize..self.old_start[i + 1] as usize {
+                        let s = &h[a * hw..(a + 1) * hw];
+                        if s.iter()
+                            .any(|v| (v.x.to_bits() | v.y.to_bits() | v.z.to_bits()) != 0)
+                        {
+                            self.carry_j.push(self.old_nbr[a]);
+                            self.carry.extend_from_slice(s);
+                        }
+                    }
+                    self.carry_start.push(self.carry_j.len() as u32);
+                }
+            }
+            // The new list's springs in the same buffer.
+            h.clear();
+            h.resize(self.nbr.len() * hw, V3::zeros());
+            if !self.carry_start.is_empty() {
+                for i in 0..n {
+                    let (os, oe) = (
+                        self.carry_start[i] as usize,
+                        self.carry_start[i + 1] as usize,
+                    );
                     let (ns, ne) = (self.start[i] as usize, self.start[i + 1] as usize);
                     let (mut a, mut b) = (os, ns);
                     while a < oe && b < ne {
-                        match self.old_nbr[a].cmp(&self.nbr[b]) {
+                        match self.carry_j[a].cmp(&self.nbr[b]) {
                             std::cmp::Ordering::Less => a += 1,
                             std::cmp::Ordering::Greater => b += 1,
                             std::cmp::Ordering::Equal => {
-                                new_h[b * hw..(b + 1) * hw]
-                                    .copy_from_slice(&h[a * hw..(a + 1) * hw]);
+                                h[b * hw..(b + 1) * hw]
+                                    .copy_from_slice(&self.carry[a * hw..(a + 1) * hw]);
                                 a += 1;
                                 b += 1;
                             }
@@ -264,30 +332,53 @@ impl VerletList {
                     }
                 }
             }
-            self.hist_scratch = std::mem::replace(h, new_h);
         }
-        // Reverse index: pair slots where each body is the second one.
+        // Blocks of about equal pair work.
+        let nb = block_count(n);
+        let total: u64 = (0..n).map(|i| self.weight(i)).sum();
+        self.blocks.clear();
+        self.blocks.push(0);
+        let mut acc = 0u64;
+        for i in 0..n {
+            acc += self.weight(i);
+            let b = self.blocks.len() as u64;
+            if b < nb as u64 && acc * nb as u64 >= b * total {
+                self.blocks.push(i as u32 + 1);
+            }
+        }
+        while self.blocks.len() <= nb {
+            self.blocks.push(n as u32);
+        }
+        // Slots of the pairs summed apart, where each body is the second one.
         self.rev_start.clear();
         self.rev_start.resize(n + 1, 0);
-        for &j in &self.nbr {
-            self.rev_start[j as usize + 1] += 1;
+        self.rev_slot.clear();
+        self.rev_slot.resize(self.nbr.len(), IN_BLOCK);
+        for b in 0..nb {
+            let end = if self.in_block { self.blocks[b + 1] } else { 0 };
+            let (lo, hi) = (self.blocks[b] as usize, self.blocks[b + 1] as usize);
+            for k in self.start[lo] as usize..self.start[hi] as usize {
+                let j = self.nbr[k];
+                if j >= end {
+                    self.rev_start[j as usize + 1] += 1;
+                    // Marked for the pass below.
+                    self.rev_slot[k] = 0;
+                }
+            }
         }
         for i in 0..n {
             self.rev_start[i + 1] += self.rev_start[i];
         }
-        self.rev.clear();
-        self.rev.resize(self.nbr.len(), 0);
-        self.rev_slot.clear();
-        self.rev_slot.resize(self.nbr.len(), 0);
         // Scan pairs in order; reuse old_start as the cursor buffer.
         self.old_start.clear();
         self.old_start
             .extend_from_slice(&self.rev_start[..n.max(1)]);
         for (k, &j) in self.nbr.iter().enumerate() {
-            let slot = &mut self.old_start[j as usize];
-            self.rev[*slot as usize] = k as u32;
-            self.rev_slot[k] = *slot;
-            *slot += 1;
+            if self.rev_slot[k] != IN_BLOCK {
+                let slot = &mut self.old_start[j as usize];
+                self.rev_slot[k] = *slot;
+                *slot += 1;
+            }
         }
         self.old_start.clear();
         self.x_ref.clear();

@@ -76,6 +76,34 @@ impl Chunks {
         self.bounds.push(n);
     }
 
+    /// Deal the given blocks (`bounds[b]..bounds[b + 1]`) out as chunks to
+    /// `territories` of about equal count, contiguous, the front ones one
+    /// more where they do not divide; a territory short of its share ends
+    /// in empty chunks.
+    pub fn deal(&mut self, bounds: &[u32], territories: usize) {
+        let nb = bounds.len().saturating_sub(1);
+        let t = territories.max(1);
+        let per = nb.div_ceil(t).max(1);
+        self.territories = t;
+        self.per = per;
+        let end = bounds.last().copied().unwrap_or(0) as usize;
+        self.bounds.clear();
+        self.bounds.push(0);
+        let (base, extra) = (nb / t, nb % t);
+        let mut b = 0;
+        for u in 0..t {
+            let own = base + usize::from(u < extra);
+            for k in 0..per {
+                if k < own {
+                    b += 1;
+                }
+                self.bounds
+                    .push(bounds.get(b).copied().unwrap_or(0) as usize);
+            }
+        }
+        debug_assert_eq!(*self.bounds.last().unwrap(), end);
+    }
+
     pub fn len(&self) -> usize {
         self.bounds.len().saturating_sub(1)
     }
@@ -162,18 +190,18 @@ impl Schedule {
         self.key == Some(key)
     }
 
-    /// Cut the beads for `threads` workers, with the first and second pass's
-    /// per-bead work estimates.
+    /// Cut the beads for `threads` workers: the first pass by the given
+    /// blocks (dealt out whole), the second by its per-bead work estimate.
     pub fn plan(
         &mut self,
         key: (u64, usize),
         n: usize,
         threads: usize,
-        w_first: impl Fn(usize) -> u64,
+        first_blocks: &[u32],
         w_second: impl Fn(usize) -> u64,
     ) {
         let t = threads.max(1);
-        self.first.plan(n, t, w_first);
+        self.first.deal(first_blocks, t);
         self.second.plan(n, t, w_second);
         for c in &mut self.claims {
             c.clear();
@@ -319,6 +347,46 @@ mod tests {
     }
 
     #[test]
+    fn blocks_are_dealt_whole_and_in_order() {
+        let mut c = Chunks::default();
+        let blocks = [0u32, 10, 30, 35, 60, 61, 90, 100, 130];
+        for t in 1..=10 {
+            c.deal(&blocks, t);
+            assert_eq!(c.territories(), t);
+            assert_eq!(c.len(), t * 8usize.div_ceil(t));
+            // Every chunk is a run of whole blocks (empty at a short
+            // territory's end), in order, covering all of them.
+            let mut seen: Vec<usize> = c.bounds.clone();
+            seen.dedup();
+            let want: Vec<usize> = blocks.iter().map(|&b| b as usize).collect();
+            assert!(
+                c.bounds.windows(2).all(|w| w[0] <= w[1]),
+                "{t}: {:?}",
+                c.bounds
+            );
+            assert!(seen.iter().all(|b| want.contains(b)), "{t}: {:?}", c.bounds);
+            assert_eq!(*c.bounds.last().unwrap(), 130);
+            // Territories hold 8 / t blocks, the front ones one more.
+            let per = c.per;
+            let counts: Vec<usize> = (0..t)
+                .map(|u| {
+                    (u * per..(u + 1) * per)
+                        .filter(|&k| c.bounds[k + 1] > c.bounds[k])
+                        .count()
+                })
+                .collect();
+            let want: Vec<usize> = (0..t).map(|u| 8 / t + usize::from(u < 8 % t)).collect();
+            assert_eq!(counts, want, "{t}");
+        }
+        // One block per territory when they match.
+        c.deal(&blocks, 8);
+        assert_eq!(c.bounds, want_bounds(&blocks));
+        fn want_bounds(b: &[u32]) -> Vec<usize> {
+            b.iter().map(|&x| x as usize).collect()
+        }
+    }
+
+    #[test]
     fn a_lone_worker_runs_every_chunk() {
         // Worker 1 never gets a thread: worker 0 takes its territory too.
         let one = rayon::ThreadPoolBuilder::new()
@@ -326,7 +394,7 @@ mod tests {
             .build()
             .unwrap();
         let mut s = Schedule::default();
-        s.plan((0, 2), 1000, 2, |_| 1, |_| 1);
+        s.plan((0, 2), 1000, 2, &[0, 100, 600, 1000], |_| 1);
         let hits = std::sync::atomic::AtomicUsize::new(0);
         let m = one.install(|| {
             s.region(
@@ -364,9 +432,10 @@ mod tests {
         let hits: Vec<AtomicUsize> = (0..n).map(|_| AtomicUsize::new(0)).collect();
         let seen: Vec<AtomicUsize> = (0..n).map(|_| AtomicUsize::new(0)).collect();
         let mut s = Schedule::default();
+        let blocks: Vec<u32> = (0..=8).map(|b| b * n as u32 / 8).collect();
         for round in 0..50u64 {
             if round % 10 == 0 {
-                s.plan((round, 3), n, 3, |i| (i % 5) as u64, |_| 1);
+                s.plan((round, 3), n, 3, &blocks, |_| 1);
             }
             let m = pool.install(|| {
                 s.region(

@@ -269,9 +269,11 @@ pub struct WorldState {
     pub cand: Vec<u32>,
     pub cand_start: Vec<usize>,
     pub cand_ref: Vec<P3>,
-    /// The last step's pair and candidate forces, slot by slot.
+    /// Per listed pair, in the list's order: whether it touched at the last
+    /// step (the energy book's switching term reads it).
     #[serde(default)]
-    pub fpair: Vec<P3>,
+    pub touched: Vec<bool>,
+    /// The last step's candidate forces, slot by slot.
     #[serde(default)]
     pub cand_f: Vec<P3>,
 }
@@ -308,12 +310,9 @@ impl World {
             cand: self.cand.clone(),
             cand_start: self.cand_start.clone(),
             cand_ref: p3s(&self.cand_ref),
-            // The forces alone (a rotating model's torques are not kept).
-            fpair: self
-                .fpair
-                .iter()
-                .step_by(self.slot_width())
-                .map(|x| [x.x, x.y, x.z])
+            // (The study's kernels keep no flags: none touched, for them.)
+            touched: (0..self.nl.pairs())
+                .map(|k| self.touch.get(k).is_some_and(|&t| t & HELD_FORCE != 0))
                 .collect(),
             cand_f: p3s(&self.cand_f),
         }
@@ -364,7 +363,7 @@ impl World {
         check("cand_ref", s.cand_ref.len(), w.cand_ref.len())?;
         let nc = s.cand_start.last().copied().unwrap_or(0);
         check("cand", s.cand.len(), nc)?;
-        check("fpair", s.fpair.len(), np)?;
+        check("touched", s.touched.len(), np)?;
         check("cand_f", s.cand_f.len(), nc)?;
         if s.cand.iter().any(|&j| j as usize >= n) || s.cand_start.windows(2).any(|p| p[0] > p[1]) {
             return Err(SnapshotError("candidate lists out of range".into()));
@@ -385,20 +384,13 @@ impl World {
         w.cand_start = s.cand_start.clone();
         w.cand_ref = v3s(&s.cand_ref);
         w.cand_f = v3s(&s.cand_f);
-        let width = w.slot_width();
-        w.fpair = vec![V3::zeros(); np * width];
-        for (k, f) in s.fpair.iter().enumerate() {
-            w.fpair[k * width] = V3::new(f[0], f[1], f[2]);
-        }
-        // Which slots hold a force (the pair pass's flags, not stored).
-        w.touch = (0..np)
-            .map(|k| {
-                if w.fpair[w.nl.rev_slot[k] as usize * width] != V3::zeros() {
-                    HELD_FORCE
-                } else {
-                    0
-                }
-            })
+        // The slots are zero (the pair pass writes each before the gather
+        // reads it, or zeroes it where its pair has come apart).
+        w.fpair = vec![V3::zeros(); w.nl.slots() * w.slot_width()];
+        w.touch = s
+            .touched
+            .iter()
+            .map(|&t| if t { HELD_FORCE } else { 0 })
             .collect();
         w.mark_held_shear();
         if w.needs.rotation {

@@ -105,10 +105,13 @@ pub struct World {
     pub(super) list_dirty: bool,
     /// Largest squared distance of a predicted bead position from `x_ref`.
     pub(super) pending_maxd2: f64,
-    /// Force on the second body of each listed pair, stored in reverse-list
-    /// order (slot `rev_slot[k]`), so each bead reads its slots contiguously.
-    /// With a rotating model, each slot is two vectors, the force and
-    /// n × F_t (`2 k`, `2 k + 1`; see [`World::slot_width`]).
+    /// Force on the second body of each listed pair across the list's
+    /// blocks (under the study's kernels, of every pair), stored in
+    /// reverse-list order (slot `rev_slot[k]`), so each bead reads its
+    /// slots contiguously. With a rotating model, each slot is two vectors,
+    /// the force and n × F_t (`2 k`, `2 k + 1`; see [`World::slot_width`]).
+    /// A pair within a block has none: the pair pass adds it to both
+    /// beads' sums in `f_own`/`t_own` (see `VerletList`).
     pub(super) fpair: Vec<V3>,
     /// Per listed pair (by list slot `k`, in the list's order): whether its
     /// force slot holds the last step's force (`HELD_FORCE`; else the slot
@@ -117,7 +120,10 @@ pub struct World {
     /// in order instead of the force slot itself (scattered, by
     /// `rev_slot`), and touches nothing of a pair that is and was apart.
     pub(super) touch: Vec<u8>,
-    /// Sum over each bead's own pairs (it is the first body), from the pair pass.
+    /// Each bead's sums from the pair pass: its pairs within its block
+    /// (as first body and as second), then its large bodies'. The gather
+    /// reads them and leaves them zero. (The study's kernels: its own
+    /// pairs' sum, written whole.)
     pub(super) f_own: Vec<V3>,
     pub(super) t_own: Vec<V3>,
     /// Tangential history per listed pair, per bead and wall, per large body
@@ -206,7 +212,8 @@ impl World {
             counters: Counters::default(),
             timing: false,
             needs,
-            nl: VerletList::new(model.skin),
+            // The study's kernels sum every pair in the gather.
+            nl: VerletList::new(model.skin, model.profile != Profile::StudyCode),
             list_dirty: true,
             pending_maxd2: 0.0,
             fpair: Vec::new(),
@@ -353,7 +360,8 @@ impl World {
             // Zeroed: a slot's value from before the rebuild belongs to
             // another pair (the energy book reads the last step's force).
             self.fpair.clear();
-            self.fpair.resize(np * self.slot_width(), V3::zeros());
+            self.fpair
+                .resize(self.nl.slots() * self.slot_width(), V3::zeros());
             self.touch.clear();
             self.touch.resize(np, 0);
             if T::HISTORY {
@@ -485,14 +493,11 @@ impl World {
             return;
         }
         let nl = &self.nl;
-        // A touching pair costs about four times a listed one that is apart.
-        self.sched.plan(
-            key,
-            n,
-            threads,
-            |i| (nl.start[i + 1] - nl.start[i] + 3 * nl.touching[i]) as u64 + 1,
-            |i| (nl.rev_start[i + 1] - nl.rev_start[i]) as u64 + 6,
-        );
+        // The pair pass runs the list's blocks (a pair within one is summed
+        // by whoever runs it); the gather is cut by its own work.
+        self.sched.plan(key, n, threads, &nl.blocks, |i| {
+            (nl.rev_start[i + 1] - nl.rev_start[i]) as u64 + 6
+        });
     }
 
     /// Observables of the current state (SPEC §5), computed serially in a

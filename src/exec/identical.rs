@@ -71,7 +71,7 @@ pub fn state_differences(a: &WorldState, b: &WorldState) -> Vec<String> {
         cand,
         cand_start,
         cand_ref,
-        fpair,
+        touched,
         cand_f,
     } = a;
     let mut field = |name: &str, same: bool| {
@@ -100,7 +100,7 @@ pub fn state_differences(a: &WorldState, b: &WorldState) -> Vec<String> {
     field("cand", cand.same(&b.cand));
     field("cand_start", cand_start.same(&b.cand_start));
     field("cand_ref", cand_ref.same(&b.cand_ref));
-    field("fpair", fpair.same(&b.fpair));
+    field("touched", touched.same(&b.touched));
     field("cand_f", cand_f.same(&b.cand_f));
     out
 }
