@@ -168,6 +168,15 @@ pub struct World {
     pub(super) sched: Schedule,
 }
 
+/// The contacts' sums of a part of the bodies (see `World::observe_energy`).
+#[derive(Debug, Default, Clone, Copy)]
+struct Contacts {
+    contacts: u64,
+    max_ratio: f64,
+    elastic: f64,
+    elastic_walls: f64,
+}
+
 impl World {
     /// Assemble a world from a model and bodies. Balls become large bodies.
     pub fn new(model: Model, bodies: &[BodyInit]) -> Self {
@@ -533,10 +542,6 @@ impl World {
     /// springs' work as the normal turns within a step, second order.
     pub fn observe_energy(&self, surface: Option<f64>) -> (Obs, EnergyRaw) {
         let b = &self.beads;
-        let mut contacts = 0u64;
-        let mut max_ratio = 0.0f64;
-        let mut elastic = 0.0;
-        let mut elastic_walls = 0.0;
         let c = &self.model;
         // A contact's spring energy; `r_eff` its reduced radius (Hertz).
         let energy = |xi: f64, pc: &PairCoef, r_eff: f64| match c.normal {
@@ -560,9 +565,9 @@ impl World {
             NormalKind::Hertz => Hertz::of_contact(pc, r_eff, 1.0).kn * xi.sqrt(),
         };
         type Springs<'a> = Option<(&'a V3, Option<&'a V3>)>;
-        let mut note = |xi: f64, d: f64, pc: &PairCoef, r_eff: f64, h: Springs| {
-            contacts += 1;
-            max_ratio = max_ratio.max(xi / d);
+        let note = |acc: &mut Contacts, xi: f64, d: f64, pc: &PairCoef, r_eff: f64, h: Springs| {
+            acc.contacts += 1;
+            acc.max_ratio = acc.max_ratio.max(xi / d);
             let mut e = energy(xi, pc, r_eff);
             if let Some((s, roll)) = h.filter(|_| mindlin) {
                 e += mindlin_energy(&Hertz::of_contact(pc, r_eff, 1.0), xi, s);
@@ -570,7 +575,7 @@ impl World {
                     e += epsd_energy(epsd_stiffness(pc, r_eff, secant(xi, pc, r_eff)), m);
                 }
             }
-            elastic += e;
+            acc.elastic += e;
             e
         };
         // A contact's springs: its shear spring and, with a rolling spring,
@@ -591,26 +596,89 @@ impl World {
             let roll = if hw > 1 { v.get(at * hw + 1) } else { None };
             v.get(at * hw).map(|s| (&s[slot], roll.map(|r| &r[slot])))
         }
-        for i in 0..b.len() {
-            for k in self.nl.start[i] as usize..self.nl.start.get(i + 1).map_or(0, |&e| e as usize)
-            {
-                let j = self.nl.nbr[k] as usize;
-                let r = (b.x[i] - b.x[j]).norm();
-                if let Some((xi, d, r_eff)) = spheres(b.radius[i], b.radius[j], r) {
-                    note(xi, d, &c.bead_bead, r_eff, hist(&self.shear, k, hw));
+        // The beads' contacts, block by block of the list (in parallel),
+        // each block's sums from zero, added in block order: the same bits
+        // whatever the thread count (and, a bed of one block, the serial
+        // sum's).
+        let bead_block = |range: std::ops::Range<usize>| {
+            let mut acc = Contacts::default();
+            for i in range {
+                for k in
+                    self.nl.start[i] as usize..self.nl.start.get(i + 1).map_or(0, |&e| e as usize)
+                {
+                    let j = self.nl.nbr[k] as usize;
+                    let r = (b.x[i] - b.x[j]).norm();
+                    if let Some((xi, d, r_eff)) = spheres(b.radius[i], b.radius[j], r) {
+                        note(
+                            &mut acc,
+                            xi,
+                            d,
+                            &c.bead_bead,
+                            r_eff,
+                            hist(&self.shear, k, hw),
+                        );
+                    }
+                }
+                for &(slot, axis, pos, sign) in c.walls.planes() {
+                    let xi = b.radius[i] - sign * (b.x[i][axis] - pos);
+                    if xi > 0.0 {
+                        let s = match self.wall_slot_of(i) {
+                            Some(at) => walls_of(&self.wall_shear, at, slot, hw),
+                            None => {
+                                hist_kept.then_some((&zero[slot], (hw > 1).then_some(&zero[slot])))
+                            }
+                        };
+                        acc.elastic_walls += note(
+                            &mut acc,
+                            xi,
+                            2.0 * b.radius[i],
+                            &c.bead_wall,
+                            b.radius[i],
+                            s,
+                        );
+                    }
                 }
             }
-            for &(slot, axis, pos, sign) in c.walls.planes() {
-                let xi = b.radius[i] - sign * (b.x[i][axis] - pos);
-                if xi > 0.0 {
-                    let s = match self.wall_slot_of(i) {
-                        Some(at) => walls_of(&self.wall_shear, at, slot, hw),
-                        None => hist_kept.then_some((&zero[slot], (hw > 1).then_some(&zero[slot]))),
-                    };
-                    elastic_walls += note(xi, 2.0 * b.radius[i], &c.bead_wall, b.radius[i], s);
-                }
-            }
+            acc
+        };
+        let blocks = &self.nl.blocks;
+        let parts: Vec<Contacts> =
+            if blocks.len() < 2 || blocks[blocks.len() - 1] as usize != b.len() {
+                // No list yet (or not of these beads): one block.
+                vec![bead_block(0..b.len())]
+            } else if self.threads() > 1 {
+                use rayon::prelude::*;
+                blocks
+                    .par_windows(2)
+                    .map(|w| bead_block(w[0] as usize..w[1] as usize))
+                    .collect()
+            } else {
+                blocks
+                    .windows(2)
+                    .map(|w| bead_block(w[0] as usize..w[1] as usize))
+                    .collect()
+            };
+        let mut all = Contacts::default();
+        for p in &parts {
+            all.contacts += p.contacts;
+            all.max_ratio = all.max_ratio.max(p.max_ratio);
+            all.elastic += p.elastic;
+            all.elastic_walls += p.elastic_walls;
         }
+        let Contacts {
+            mut contacts,
+            mut max_ratio,
+            mut elastic,
+            mut elastic_walls,
+        } = all;
+        let mut note = |xi: f64, d: f64, pc: &PairCoef, r_eff: f64, h: Springs| {
+            let mut acc = Contacts::default();
+            let e = note(&mut acc, xi, d, pc, r_eff, h);
+            contacts += 1;
+            max_ratio = max_ratio.max(acc.max_ratio);
+            elastic += e;
+            e
+        };
         let lg = &self.large;
         let n = b.len();
         for k in 0..lg.len() {
