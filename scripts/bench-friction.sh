@@ -88,9 +88,20 @@ EOF
               --set stop.min_time=1e-5 --set stop.max_time=1e-5) ;;
   *) echo "shot, settle, hertz, mindlin or rolling, not $WHAT" >&2; exit 2 ;;
 esac
+# ", per CPU s X" (particle-steps per CPU second of the whole process,
+# user + system: setup included, time stolen by other guests of a shared
+# machine not) and ", peak N MB", from GNU time's "%U %S %M" in $1; $2 is
+# the run's particle-steps.
+cpu() {
+  python3 - "$1" "$2" <<'PY'
+import sys
+u, s, m = open(sys.argv[1]).read().split()[-3:]
+print(", per CPU s %.3e, peak %d MB" % (int(sys.argv[2]) / (float(u) + float(s)), int(m) * 1024 // 1000000))
+PY
+}
 echo "$WHAT, $STEPS steps; $(nproc) CPUs; load $(cut -d' ' -f1-3 /proc/loadavg)"
 for r in $(seq "$ROUNDS"); do
-  ( cd "$W" && OMP_NUM_THREADS=1 /usr/bin/time -o "$W/rss" -f %M lmp -echo none -screen none -log "$W/lmp.log" \
+  ( cd "$W" && OMP_NUM_THREADS=1 /usr/bin/time -o "$W/rss" -f "%U %S %M" lmp -echo none -screen none -log "$W/lmp.log" \
       -in "$DECK" -var DATA "$DATA" -var NSTEPS "$STEPS" >/dev/null )
   python3 - "$W/lmp.log" <<'PY'
 import re, sys
@@ -98,13 +109,13 @@ m = re.findall(r"Loop time of ([\d.e+-]+) on 1 procs for (\d+) steps with (\d+) 
                open(sys.argv[1]).read())[-1]
 print("round lammps %.3e" % (int(m[2]) * int(m[1]) / float(m[0])), end="")
 PY
-  echo ", peak $(( $(tail -1 "$W/rss") * 1024 / 1000000 )) MB"
+  cpu "$W/rss" "$(( $(sed -n 's/.*with \([0-9]*\) atoms/\1/p' "$W/lmp.log" | tail -1) * STEPS ))"
   for b in "$@"; do
     rm -rf "$W/run"
-    /usr/bin/time -o "$W/rss" -f %M "$b" run "$SCEN" -j 1 --out "$W/run" "${ARGS[@]}" ${OWN[@]+"${OWN[@]}"} >/dev/null 2>&1 || true
+    /usr/bin/time -o "$W/rss" -f "%U %S %M" "$b" run "$SCEN" -j 1 --out "$W/run" "${ARGS[@]}" ${OWN[@]+"${OWN[@]}"} >/dev/null 2>&1 || true
     python3 -c "import json,sys; print('round', sys.argv[2], '%.3e' % json.load(open(sys.argv[1]))['particle_steps_per_second'], end='')" \
       "$W/run/meta.json" "$b"
-    echo ", peak $(( $(tail -1 "$W/rss") * 1024 / 1000000 )) MB"
+    cpu "$W/rss" "$(python3 -c "import json,sys; m = json.load(open(sys.argv[1])); print(m['bodies'] * int(sys.argv[2]))" "$W/run/meta.json" "$STEPS" 2>/dev/null || echo 0)"
     if [ "$WHAT" = hertz ] || [ "$WHAT" = mindlin ] || [ "$WHAT" = rolling ]; then
       rm -rf "$W/run"
       "$b" run "$SECOND" -j 1 --out "$W/run" "${ARGS[@]}" "${EXTRA[@]}" >/dev/null 2>&1 || true
