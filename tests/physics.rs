@@ -895,7 +895,10 @@ fn a_gas_cut_into_blocks_keeps_its_momentum() {
         // Every bead starts overlapping its lattice neighbours.
         assert!(touching > 5000, "{scheme:?}: {touching} contacts");
         let dp = (momentum(&w) - p0).norm() / scale;
-        assert!(dp < 1e-13, "{scheme:?} {tangential:?}: momentum changed by {dp}");
+        assert!(
+            dp < 1e-13,
+            "{scheme:?} {tangential:?}: momentum changed by {dp}"
+        );
         // And the gas moved: the forces were felt.
         let moved = (0..w.beads.len())
             .filter(|&i| (w.beads.v[i] - bodies[w.beads.id[i] as usize].vel).norm() > 0.01)

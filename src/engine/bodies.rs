@@ -1,5 +1,7 @@
 //! Bodies as structure-of-arrays.
 
+use std::borrow::Borrow;
+
 use super::V3;
 use crate::scenario::params::Material;
 
@@ -93,29 +95,32 @@ pub struct Bodies {
 }
 
 impl Bodies {
-    pub fn new(init: &[BodyInit], layout: Layout) -> Self {
+    /// The bodies of `init` (the bodies themselves or references to them:
+    /// a world made in another order than the given one sorts references,
+    /// not copies of the bed), in its order.
+    pub fn new<B: Borrow<BodyInit>>(init: &[B], layout: Layout) -> Self {
         let n = init.len();
+        let init = || init.iter().map(|b| b.borrow());
         let mut b = Bodies {
-            id: init.iter().map(|b| b.id).collect(),
-            x: init.iter().map(|b| b.pos).collect(),
-            xn: init.iter().map(|b| b.pos).collect(),
-            v: init.iter().map(|b| b.vel).collect(),
-            vp: init.iter().map(|b| b.vel).collect(),
+            id: init().map(|b| b.id).collect(),
+            x: init().map(|b| b.pos).collect(),
+            xn: init().map(|b| b.pos).collect(),
+            v: init().map(|b| b.vel).collect(),
+            vp: init().map(|b| b.vel).collect(),
             a: vec![V3::zeros(); n],
             hist: vec![V3::zeros(); n * layout.hist],
-            radius: init.iter().map(|b| b.radius).collect(),
-            mass: init.iter().map(|b| b.mass).collect(),
-            inv_mass: init.iter().map(|b| 1.0 / b.mass).collect(),
+            radius: init().map(|b| b.radius).collect(),
+            mass: init().map(|b| b.mass).collect(),
+            inv_mass: init().map(|b| 1.0 / b.mass).collect(),
             layout,
             ..Default::default()
         };
         if layout.rotation {
-            b.w = init.iter().map(|b| b.omega).collect();
+            b.w = init().map(|b| b.omega).collect();
             b.wp = b.w.clone();
             b.alpha = vec![V3::zeros(); n];
             b.spin_hist = vec![V3::zeros(); n * layout.spin_hist];
-            b.inv_inertia = init
-                .iter()
+            b.inv_inertia = init()
                 .map(|b| 1.0 / (0.4 * b.mass * b.radius * b.radius))
                 .collect();
         }

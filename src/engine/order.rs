@@ -1,6 +1,8 @@
 //! The order of the beads in memory: beds of `SERIAL_BELOW` beads or more are
 //! renumbered in space so that each thread's share is one block of the bed.
 
+use std::borrow::Borrow;
+
 use super::V3;
 use super::bodies::BodyInit;
 
@@ -17,10 +19,11 @@ pub const SERIAL_BELOW: usize = 1000;
 /// on the input alone, never on the thread count. `gravity` names the
 /// vertical (the model's, when there is gravity); the cells are a bead
 /// diameter plus the list's `skin` wide.
-pub fn spatial_order(beads: &mut [BodyInit], gravity: Option<V3>, skin: f64) {
+pub fn spatial_order<B: Borrow<BodyInit>>(beads: &mut [B], gravity: Option<V3>, skin: f64) {
     let (mut lo, mut hi) = (V3::repeat(f64::INFINITY), V3::repeat(f64::NEG_INFINITY));
     let mut rmax = 0.0f64;
     for b in beads.iter() {
+        let b = b.borrow();
         lo = lo.inf(&b.pos);
         hi = hi.sup(&b.pos);
         rmax = rmax.max(b.radius);
@@ -38,6 +41,7 @@ pub fn spatial_order(beads: &mut [BodyInit], gravity: Option<V3>, skin: f64) {
     let h = (2.0 * rmax + skin).max(1e-12);
     let cell = |p: &V3, k: usize| ((p[k] - lo[k]) / h).floor() as i64;
     beads.sort_by(|a, b| {
+        let (a, b) = (a.borrow(), b.borrow());
         cell(&a.pos, axes[0])
             .cmp(&cell(&b.pos, axes[0]))
             .then(cell(&a.pos, axes[2]).cmp(&cell(&b.pos, axes[2])))

@@ -11,6 +11,7 @@
 //! sub-models declare ([`Needs`]). The passes live in `kernels`, the walls in
 //! `walls`, the large bodies in `large`, the bead order in `order`.
 
+use std::borrow::Borrow;
 use std::time::Instant;
 
 use super::V3;
@@ -186,18 +187,18 @@ impl World {
     /// [`World::new`] of `bodies` and one more body after them (the ball
     /// added to a bed), without a copy of the whole bed to append it to.
     pub fn with(model: Model, bodies: &[BodyInit], more: Option<&BodyInit>) -> Self {
+        // References to the bodies, sorted: no copy of the bed.
         let all = || bodies.iter().chain(more);
-        let mut beads: Vec<BodyInit> = all()
-            .filter(|b| b.material == Material::Bead)
-            .cloned()
-            .collect();
+        let of = |m: Material| -> Vec<&BodyInit> {
+            let mut v = Vec::with_capacity(all().filter(|b| b.material == m).count());
+            v.extend(all().filter(|b| b.material == m));
+            v
+        };
+        let mut beads = of(Material::Bead);
         if beads.len() >= SERIAL_BELOW {
             spatial_order(&mut beads, model.gravity, model.skin);
         }
-        let large: Vec<BodyInit> = all()
-            .filter(|b| b.material == Material::Ball)
-            .cloned()
-            .collect();
+        let large = of(Material::Ball);
         let mut w = World::assemble(model, &beads, &large);
         drop(beads);
         w.init_accelerations();
@@ -207,7 +208,11 @@ impl World {
     /// A world of these beads and large bodies in this order, its buffers
     /// sized, its integrator not started (see [`World::new`]; a snapshot's
     /// restore fills in the rest).
-    pub(super) fn assemble(model: Model, beads: &[BodyInit], large: &[BodyInit]) -> Self {
+    pub(super) fn assemble<B: Borrow<BodyInit>, L: Borrow<BodyInit>>(
+        model: Model,
+        beads: &[B],
+        large: &[L],
+    ) -> Self {
         let needs = model.needs();
         let (rot, hist, hw) = (needs.rotation, needs.history, needs.history_width);
         let n = beads.len();
