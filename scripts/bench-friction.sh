@@ -89,9 +89,11 @@ EOF
   *) echo "shot, settle, hertz, mindlin or rolling, not $WHAT" >&2; exit 2 ;;
 esac
 # ", per CPU s X" (particle-steps per CPU second of the whole process,
-# user + system: setup included, time stolen by other guests of a shared
-# machine not) and ", peak N MB", from GNU time's "%U %S %M" in $1; $2 is
-# the run's particle-steps.
+# user + system, setup included: a second figure beside the wall clock's
+# on a shared machine; whether time stolen by other guests is charged to
+# the process depends on the kernel's steal accounting, and on this
+# project's machine the two agreed within 2% on 2026-12-22) and ", peak N
+# MB", from GNU time's "%U %S %M" in $1; $2 is the run's particle-steps.
 cpu() {
   python3 - "$1" "$2" <<'PY'
 import sys
