@@ -696,13 +696,7 @@ fn box_run(scheme: Scheme, gamma: f64, dt: f64) -> Vec<cannonball::engine::Sampl
     p.stop.max_time = 0.2;
     p.stop.ke_threshold = 0.0;
     p.stop.delta_threshold = 0.0;
-    let mut s = 12345u64;
-    let mut rnd = || {
-        s = s
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    };
+    let mut rnd = centred_rng(12345);
     for i in 0..3 {
         for j in 0..3 {
             for k in 0..3 {

@@ -174,13 +174,7 @@ fn undamped_frictionless_box_conserves_energy() {
         p.integrator.scheme = scheme;
         // 27 beads on a lattice with pseudo-random velocities.
         let mut bodies = Vec::new();
-        let mut s = 12345u64;
-        let mut rnd = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut rnd = centred_rng(12345);
         for i in 0..3 {
             for j in 0..3 {
                 for k in 0..3 {
@@ -859,13 +853,7 @@ fn paper_friction_is_kt_xi_against_the_slip() {
 #[test]
 fn a_gas_cut_into_blocks_keeps_its_momentum() {
     let (d, m, gap) = (0.02, 0.05, 0.0195);
-    let mut seed = 12345u64;
-    let mut rnd = move || {
-        seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    };
+    let mut rnd = centred_rng(12345);
     let mut bodies = Vec::new();
     for k in 0..14 {
         for j in 0..12 {

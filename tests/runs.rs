@@ -564,13 +564,7 @@ fn verlet_lists_stay_complete_under_motion_and_match_a_brute_force_run() {
     p.contact.tangential = cannonball::scenario::params::Tangential::Coulomb;
     p.bead.gamma = 5.0;
     p.wall.gamma = 5.0;
-    let mut s = 99u64;
-    let mut rnd = || {
-        s = s
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    };
+    let mut rnd = common::centred_rng(99);
     let mut bodies = Vec::new();
     for i in 0..7 {
         for j in 0..7 {

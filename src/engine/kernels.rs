@@ -289,7 +289,7 @@ macro_rules! region_body {
                     } else {
                         V3::zeros()
                     };
-                    let k_at = k;
+                    let slot = unsafe { ld(&nl.rev_slot, k) };
                     let k = contact_parts_then::<N, T, DAMP, CLAMP>(
                         &cc,
                         rs - r,
@@ -316,7 +316,6 @@ macro_rules! region_body {
                         t_i += k.torque;
                         k.torque
                     };
-                    let slot = unsafe { ld(&nl.rev_slot, k_at) };
                     if slot == IN_BLOCK {
                         // Bead j's sums, in ascending order of i.
                         unsafe { *fo.at(j) -= k.force };

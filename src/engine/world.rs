@@ -670,20 +670,7 @@ impl World {
             all.elastic += p.elastic;
             all.elastic_walls += p.elastic_walls;
         }
-        let Contacts {
-            mut contacts,
-            mut max_ratio,
-            mut elastic,
-            mut elastic_walls,
-        } = all;
-        let mut note = |xi: f64, d: f64, pc: &PairCoef, r_eff: f64, h: Springs| {
-            let mut acc = Contacts::default();
-            let e = note(&mut acc, xi, d, pc, r_eff, h);
-            contacts += 1;
-            max_ratio = max_ratio.max(acc.max_ratio);
-            elastic += e;
-            e
-        };
+        // Then the large bodies' contacts, after the beads'.
         let lg = &self.large;
         let n = b.len();
         for k in 0..lg.len() {
@@ -692,6 +679,7 @@ impl World {
                 let r = (b.x[i] - lg.x[k]).norm();
                 if let Some((xi, d, r_eff)) = spheres(b.radius[i], lg.radius[k], r) {
                     note(
+                        &mut all,
                         xi,
                         d,
                         &c.ball_bead,
@@ -704,10 +692,23 @@ impl World {
                 let xi = lg.radius[k] - sign * (lg.x[k][axis] - pos);
                 if xi > 0.0 {
                     let s = walls_of(&self.large_wall_shear, k, slot, hw);
-                    elastic_walls += note(xi, 2.0 * lg.radius[k], &c.ball_wall, lg.radius[k], s);
+                    all.elastic_walls += note(
+                        &mut all,
+                        xi,
+                        2.0 * lg.radius[k],
+                        &c.ball_wall,
+                        lg.radius[k],
+                        s,
+                    );
                 }
             }
         }
+        let Contacts {
+            contacts,
+            max_ratio,
+            mut elastic,
+            mut elastic_walls,
+        } = all;
         if self.needs.history && !mindlin {
             let spring = |kt: f64, s: &V3| 0.5 * kt * s.norm_squared();
             elastic += self

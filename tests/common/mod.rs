@@ -6,6 +6,17 @@ use cannonball::engine::{BodyInit, V3};
 use cannonball::scenario::Params;
 use cannonball::scenario::params::{BodySpec, Material, Scheme};
 
+/// A small deterministic generator of numbers uniform in [-0.5, 0.5)
+/// (a 64-bit linear congruential step, the top 53 bits), from `seed`.
+pub fn centred_rng(mut seed: u64) -> impl FnMut() -> f64 {
+    move || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    }
+}
+
 /// Parameters of a bare scene: no gravity, no box, no ball, no settle.
 pub fn bare() -> Params {
     let mut p = Params::default();
