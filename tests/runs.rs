@@ -770,6 +770,67 @@ fn a_run_reports_samples_frames_progress_and_its_work() {
     assert!(prepared.wall_time_s > 0.0);
 }
 
+/// A sink that takes the settled bed (`Sink::settled`): the engine lets
+/// the bed's bodies go once the shot's world holds them, and the run is
+/// the run of a sink that does not, bit for bit; both sinks hear of the
+/// same bed, the one the engine returns to the sink that keeps none.
+#[derive(Default)]
+struct TakesBed {
+    samples: Vec<cannonball::engine::Sample>,
+    heard: Vec<String>,
+    take: bool,
+}
+
+impl cannonball::engine::Sink for TakesBed {
+    fn sample(&mut self, s: &cannonball::engine::Sample) {
+        self.samples.push(*s);
+    }
+    fn settled(&mut self, bed: &cannonball::engine::run::PreparedBed) -> bool {
+        self.heard
+            .push(format!("{:?} {:?}", bed.bodies, bed.outcome));
+        self.take
+    }
+}
+
+#[test]
+fn a_sink_that_takes_the_settled_bed_leaves_the_run_as_it_is() {
+    let mut p = small(4);
+    p.contact.tangential = Tangential::Coulomb;
+    p.settle.max_time = 0.02;
+    p.stop.max_time = 0.01;
+    let run = |take: bool| {
+        let mut sink = TakesBed {
+            take,
+            ..Default::default()
+        };
+        let (out, prepared, w) = simulate(&p, None, &mut sink).unwrap();
+        (out, prepared, w, sink)
+    };
+    let (out_k, kept, w_k, keeps) = run(false);
+    let (out_t, taken, w_t, takes) = run(true);
+    // (Compared whole, reported short: a bed's text is long.)
+    assert_eq!(keeps.heard.len(), 1, "heard once");
+    assert!(keeps.heard == takes.heard, "both sinks hear the same bed");
+    let returned = format!("{:?} {:?}", kept.bodies, kept.outcome);
+    assert!(
+        keeps.heard[0] == returned,
+        "the bed heard is the bed returned"
+    );
+    assert_eq!(kept.bodies.len(), 300);
+    assert!(taken.bodies.is_empty(), "the taken bed's bodies are let go");
+    assert!(
+        format!("{out_k:?}") == format!("{out_t:?}"),
+        "outcomes differ"
+    );
+    let bits = |s: &[cannonball::engine::Sample]| format!("{s:?}");
+    assert!(
+        bits(&keeps.samples) == bits(&takes.samples),
+        "series differ"
+    );
+    assert!(state_differences(&w_k.snapshot(), &w_t.snapshot()).is_empty());
+    assert!(out_t.shot.is_some_and(|s| s.steps > 0));
+}
+
 #[test]
 fn an_empty_scene_is_an_error_and_a_ball_alone_is_a_scene() {
     let mut p = common::bare();

@@ -38,6 +38,10 @@ pub struct Layout {
     /// Dissipating with walls: the per-body wall work and last wall force
     /// (and torque, when rotating).
     pub walls: bool,
+    /// With `walls`: the last wall force (and torque) stored per body. The
+    /// world keeps the beads' with their wall slots instead (beads near a
+    /// wall only), except under the study's kernels, which test every bead.
+    pub wall_last: bool,
     /// The last step's displacement (the study's scheme, whose corrector
     /// overwrites the position the work needs).
     pub last_step: bool,
@@ -85,7 +89,8 @@ pub struct Bodies {
     pub dashpot: Vec<f64>,
     /// Work of the walls' forces alone on this body [J], and the last
     /// wall force and torque (the trapezoid's older end). Empty unless the
-    /// scene dissipates and has walls.
+    /// scene dissipates and has walls (the last force and torque: unless
+    /// `layout.wall_last`).
     pub wall_work: Vec<f64>,
     pub wall_f: Vec<V3>,
     pub wall_t: Vec<V3>,
@@ -128,9 +133,11 @@ impl Bodies {
             b.work = vec![0.0; n];
             if layout.walls {
                 b.wall_work = vec![0.0; n];
-                b.wall_f = vec![V3::zeros(); n];
-                if layout.rotation {
-                    b.wall_t = vec![V3::zeros(); n];
+                if layout.wall_last {
+                    b.wall_f = vec![V3::zeros(); n];
+                    if layout.rotation {
+                        b.wall_t = vec![V3::zeros(); n];
+                    }
                 }
             }
         }

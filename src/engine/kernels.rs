@@ -150,15 +150,11 @@ macro_rules! region_body {
         let cp = Ptr::new(&mut $s.cand_p);
         let lsh = Ptr::new(&mut $s.large_shear);
         // The energy book per bead: the dashpots of its own pairs (pair
-        // pass); its contacts' work, its walls' work and last wall force
-        // and torque (gather pass).
+        // pass); its contacts' work, its walls' work (gather pass), and
+        // by wall slot its last wall force and torque.
         let dash = Ptr::new(&mut b.dashpot);
         let work = Ptr::new(&mut b.work);
-        let (wwork, wf, wt) = (
-            Ptr::new(&mut b.wall_work),
-            Ptr::new(&mut b.wall_f),
-            Ptr::new(&mut b.wall_t),
-        );
+        let (wwork, wlast) = (Ptr::new(&mut b.wall_work), Ptr::new(&mut $s.wall_last));
         // Read by the pair pass, written by the gather pass.
         let (vp, wp) = (Ptr::new(&mut b.vp), Ptr::new(&mut b.wp));
         // Written by the gather pass only.
@@ -383,7 +379,7 @@ macro_rules! region_body {
                                 *cp.at(slot) = 0.0;
                             }
                             if T::HISTORY {
-                                lsh.slice((lb * n + i) * T::HW, T::HW).fill(V3::zeros());
+                                lsh.slice(slot * T::HW, T::HW).fill(V3::zeros());
                             }
                         }
                         continue;
@@ -395,7 +391,7 @@ macro_rules! region_body {
                         vc -= (unsafe { *wp.get(i) } * radius[i] + lg.wp[lb] * rb).cross(&nrm);
                     }
                     let (shear, roll) =
-                        unsafe { springs::<T, _>(lsh, lb * n + i, &mut dummy, &mut no_roll) };
+                        unsafe { springs::<T, _>(lsh, slot, &mut dummy, &mut no_roll) };
                     let then = if T::THEN && !$init {
                         gap_then()
                     } else {
@@ -493,6 +489,8 @@ macro_rules! region_body {
                 // Whether a wall may push on the body at either end of the
                 // step (near a plane now or then; always on the first).
                 let mut touched = $init;
+                // The bead's wall slot (read where it has one to read).
+                let mut at = NO_SLOT;
                 // SAFETY: `wall_near` has a flag per bead whenever there
                 // are walls (marked at every list build).
                 if walls.any() && ($init || unsafe { ld(wall_near, i) }) {
@@ -500,9 +498,10 @@ macro_rules! region_body {
                     // (`Tangential::HW`); a bead with none stored (near no
                     // wall: only at a run's first step, which tests every
                     // bead) gets zero ones to write.
-                    // SAFETY: `wall_slot` has a slot per bead whenever the
-                    // model keeps history and there are walls.
-                    let at = if T::HISTORY {
+                    // SAFETY: `wall_slot` has a slot per bead whenever
+                    // there are walls and the model keeps history or
+                    // counts the walls' work (`wall_book`).
+                    at = if T::HISTORY || wall_book {
                         unsafe { ld(wall_slot, i) }
                     } else {
                         0
@@ -608,10 +607,13 @@ macro_rules! region_body {
                             wk += 0.5 * (al_old / inv_inertia[i] + tq).dot(&rot);
                         }
                         *work.at(i) += wk;
-                        if wall_book && touched {
+                        // (A bead without a wall slot, at a run's first
+                        // step only, is near no wall: its wall force is
+                        // and stays zero.)
+                        if wall_book && touched && at != NO_SLOT {
                             let dx = *pos - x_old;
-                            let fo = *wf.at(i);
-                            let to = if T::ROTATION { *wt.at(i) } else { V3::zeros() };
+                            let last = wlast.at(at as usize);
+                            let [fo, to] = *last;
                             if !$init {
                                 let mut ww = 0.5 * (fo + fw).dot(&dx);
                                 if T::ROTATION {
@@ -619,10 +621,7 @@ macro_rules! region_body {
                                 }
                                 *wwork.at(i) += ww;
                             }
-                            *wf.at(i) = fw;
-                            if T::ROTATION {
-                                *wt.at(i) = tw;
-                            }
+                            *last = [fw, if T::ROTATION { tw } else { V3::zeros() }];
                         }
                     }
                 }

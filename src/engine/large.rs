@@ -18,6 +18,10 @@ impl World {
         let rmax = self.beads.radius.iter().cloned().fold(0.0, f64::max);
         let x_ref = &self.nl.x_ref;
         let r = &self.beads.radius;
+        // The last draw's lists stay beside the new ones until its springs
+        // are carried over.
+        std::mem::swap(&mut self.cand, &mut self.cand_old);
+        std::mem::swap(&mut self.cand_start, &mut self.cand_start_old);
         self.cand.clear();
         self.cand_start.clear();
         self.cand_start.push(0);
@@ -39,6 +43,9 @@ impl World {
             self.cand_ref[b] = xb;
         }
         let nc = self.cand.len();
+        if self.needs.history {
+            self.carry_large_springs();
+        }
         // Zeroed: the slots are new (the energy book reads the last step's
         // force of a slot).
         self.cand_f.clear();
@@ -50,6 +57,68 @@ impl World {
             self.cand_p.resize(nc, 0.0);
         }
         self.counters.candidate_builds += 1;
+    }
+
+    /// The springs of the last draw's candidates that are candidates again,
+    /// into their new slots (both lists ascending: one merge per large
+    /// body); new candidates start at zero. A bead that is no candidate any
+    /// more is apart from the body by more than the skin's half at the
+    /// least (a candidate is within the skin of touching at the list's
+    /// positions, which no bead has left by half the skin), so its spring,
+    /// zeroed when the contact ended, is zero: nothing is lost.
+    fn carry_large_springs(&mut self) {
+        let hw = self.needs.history_width;
+        let mut springs = std::mem::take(&mut self.large_shear_old);
+        springs.clear();
+        springs.resize(self.cand.len() * hw, V3::zeros());
+        let (old, new) = (&self.cand_old, &self.cand);
+        for b in 0..self.large.len() {
+            let (mut k, k_end) = (self.cand_start_old[b], self.cand_start_old[b + 1]);
+            for m in self.cand_start[b]..self.cand_start[b + 1] {
+                while k < k_end && old[k] < new[m] {
+                    k += 1;
+                }
+                if k < k_end && old[k] == new[m] {
+                    springs[m * hw..(m + 1) * hw]
+                        .copy_from_slice(&self.large_shear[k * hw..(k + 1) * hw]);
+                }
+            }
+        }
+        self.large_shear_old = std::mem::replace(&mut self.large_shear, springs);
+    }
+
+    /// The springs of every large body with every bead, `history_width`
+    /// per bead (`b * n + i`; zero for a bead that is not a candidate of
+    /// `b`): the form a snapshot keeps. Empty unless the model keeps history.
+    pub(super) fn large_springs_per_bead(&self) -> Vec<V3> {
+        if !self.needs.history {
+            return Vec::new();
+        }
+        let (n, hw) = (self.beads.len(), self.needs.history_width);
+        let mut all = vec![V3::zeros(); self.large.len() * n * hw];
+        for b in 0..self.large.len() {
+            for m in self.cand_start[b]..self.cand_start[b + 1] {
+                let at = (b * n + self.cand[m] as usize) * hw;
+                all[at..at + hw].copy_from_slice(&self.large_shear[m * hw..(m + 1) * hw]);
+            }
+        }
+        all
+    }
+
+    /// The candidates' springs from their per-bead form (a snapshot's),
+    /// once the candidate lists are in place.
+    pub(super) fn set_large_springs_per_bead(&mut self, all: &[V3]) {
+        if !self.needs.history {
+            return;
+        }
+        let (n, hw) = (self.beads.len(), self.needs.history_width);
+        self.large_shear.clear();
+        for b in 0..self.large.len() {
+            for m in self.cand_start[b]..self.cand_start[b + 1] {
+                let at = (b * n + self.cand[m] as usize) * hw;
+                self.large_shear.extend_from_slice(&all[at..at + hw]);
+            }
+        }
     }
 
     /// The forces on the large bodies: the candidate slots of the region

@@ -59,6 +59,7 @@ impl Needs {
             dissipation: self.dissipation,
             damped: self.damped,
             walls: self.walls,
+            wall_last: self.walls,
             last_step: self.last_step,
         }
     }

@@ -83,20 +83,19 @@ pub fn settle_phase(p: &Params, bodies: Vec<BodyInit>, sink: &mut dyn Sink) -> P
             wall_time_s: 0.0,
         };
     }
-    let mut w = World::new(model, &bodies);
-    // The world holds the bodies now (a copy per bead of ~100 B, alive
-    // through the whole settle otherwise).
-    drop(bodies);
+    // The world takes the bodies (a copy per bead of ~100 B, alive through
+    // the whole settle otherwise, or beside the world as it is made).
+    let mut w = World::with_owned(model, bodies, None);
     let mut tee = Tee {
         inner: sink,
         kept: Vec::new(),
     };
     let out = run_profile(&mut w, p, Phase::Settle, None, &mut tee, None, None);
-    let all = w.bodies();
+    let particle_steps = out.steps * w.len() as u64;
     PreparedBed {
-        bodies: all,
+        bodies: w.into_bodies(),
         samples: tee.kept,
-        particle_steps: out.steps * w.len() as u64,
+        particle_steps,
         outcome: Some(out),
         wall_time_s: t0.elapsed().as_secs_f64(),
     }
@@ -167,18 +166,38 @@ pub fn shot_phase(p: &Params, bed: &PreparedBed, sink: &mut dyn Sink) -> (PhaseO
     // One world, made with the ball in it (a world of the bed alone, then
     // remade with the ball, held two worlds at once and built its list
     // twice).
-    let tops = bed_top_of(&bed.bodies);
-    let mut w = if p.ball.enabled {
-        let id = bed.bodies.iter().map(|b| b.id).max().unwrap_or(0) + 1;
-        let ball = ball_body(p, tops.map(|t| t.0), id);
-        World::with(model, &bed.bodies, Some(&ball))
-    } else {
-        World::new(model, &bed.bodies)
-    };
-    let surface = tops.map(|t| t.1);
+    let (ball, surface) = ball_of(p, &bed.bodies);
+    let mut w = World::with(model, &bed.bodies, ball.as_ref());
     let start = sink.checkpoints().then(|| ShotStart::of(bed, surface));
     let out = run_profile(&mut w, p, Phase::Shot, surface, sink, None, start.as_ref());
     (out, w)
+}
+
+/// [`shot_phase`] of a bed whose bodies go once the shot's world holds
+/// them (`bed.bodies` is left empty).
+fn shot_phase_owned(
+    p: &Params,
+    bed: &mut PreparedBed,
+    sink: &mut dyn Sink,
+) -> (PhaseOutcome, World) {
+    let model = Model::from_params(p);
+    let (ball, surface) = ball_of(p, &bed.bodies);
+    let start = sink.checkpoints().then(|| ShotStart::of(bed, surface));
+    let bodies = std::mem::take(&mut bed.bodies);
+    let mut w = World::with_owned(model, bodies, ball.as_ref());
+    let out = run_profile(&mut w, p, Phase::Shot, surface, sink, None, start.as_ref());
+    (out, w)
+}
+
+/// The ball of the shot on `bed` (none when it is off), and the bed's
+/// surface (its highest bead's top).
+fn ball_of(p: &Params, bed: &[BodyInit]) -> (Option<BodyInit>, Option<f64>) {
+    let tops = bed_top_of(bed);
+    let ball = p.ball.enabled.then(|| {
+        let id = bed.iter().map(|b| b.id).max().unwrap_or(0) + 1;
+        ball_body(p, tops.map(|t| t.0), id)
+    });
+    (ball, tops.map(|t| t.1))
 }
 
 /// Continue a run of `p` from a snapshot its sink was given: the rest of
@@ -204,15 +223,15 @@ pub fn resume(
                 Some(snap.cursor),
                 None,
             );
-            let all = w.bodies();
-            let prepared = PreparedBed {
-                bodies: all,
+            let particle_steps = out.steps * w.len() as u64;
+            let mut prepared = PreparedBed {
+                bodies: w.into_bodies(),
                 samples: Vec::new(),
-                particle_steps: out.steps * w.len() as u64,
+                particle_steps,
                 outcome: Some(out),
                 wall_time_s: t0.elapsed().as_secs_f64(),
             };
-            let (outcome, w) = shoot(p, &prepared, sink);
+            let (outcome, w) = shoot_own(p, &mut prepared, sink);
             Ok((outcome, prepared, w))
         }
         Phase::Shot => {
@@ -248,11 +267,7 @@ pub fn resume(
 /// The shot of an already prepared bed (skipped when the settle phase
 /// itself ended unstable or escaped). Returns the outcome and the final world.
 pub fn shoot(p: &Params, prepared: &PreparedBed, sink: &mut dyn Sink) -> (RunOutcome, World) {
-    let settle_failed = prepared
-        .outcome
-        .as_ref()
-        .is_some_and(|o| matches!(o.reason, StopReason::Unstable | StopReason::Escaped));
-    if settle_failed {
+    if settle_failed(prepared) {
         let w = World::new(Model::from_params(p), &prepared.bodies);
         return (
             RunOutcome {
@@ -265,6 +280,35 @@ pub fn shoot(p: &Params, prepared: &PreparedBed, sink: &mut dyn Sink) -> (RunOut
         );
     }
     let (shot, w) = shot_phase(p, prepared, sink);
+    let ps = prepared.particle_steps + shot.steps * w.len() as u64;
+    (
+        RunOutcome {
+            settle: prepared.outcome.clone(),
+            shot: Some(shot),
+            particle_steps: ps,
+            collision: None,
+        },
+        w,
+    )
+}
+
+/// A settle that went unstable or lost a bead: no shot follows.
+fn settle_failed(prepared: &PreparedBed) -> bool {
+    prepared
+        .outcome
+        .as_ref()
+        .is_some_and(|o| matches!(o.reason, StopReason::Unstable | StopReason::Escaped))
+}
+
+/// [`shoot`] of a bed this run made: the sink hears of it first
+/// ([`Sink::settled`]), and where it has kept what it needs, the bed's
+/// bodies go once the shot's world holds them (`prepared.bodies` is then
+/// empty): a bed and its shot's world are never held at once.
+fn shoot_own(p: &Params, prepared: &mut PreparedBed, sink: &mut dyn Sink) -> (RunOutcome, World) {
+    if !sink.settled(prepared) || settle_failed(prepared) {
+        return shoot(p, prepared, sink);
+    }
+    let (shot, w) = shot_phase_owned(p, prepared, sink);
     let ps = prepared.particle_steps + shot.steps * w.len() as u64;
     (
         RunOutcome {
@@ -301,7 +345,7 @@ pub fn simulate(
         };
         return Ok((outcome, prepared, w));
     }
-    let prepared = prepare_bed(p, bed, sink)?;
-    let (outcome, w) = shoot(p, &prepared, sink);
+    let mut prepared = prepare_bed(p, bed, sink)?;
+    let (outcome, w) = shoot_own(p, &mut prepared, sink);
     Ok((outcome, prepared, w))
 }

@@ -3,6 +3,7 @@
 
 use super::World;
 use super::observe::{Phase, Sample};
+use super::outcome::PreparedBed;
 use super::snapshot::Snapshot;
 
 /// Where a run reports what it sees. Every method has a default that ignores it.
@@ -24,6 +25,14 @@ pub trait Sink {
     }
     /// A snapshot to keep: the run continues from it with [`resume`](super::run::resume).
     fn checkpoint(&mut self, _snap: &Snapshot) {}
+    /// The bed a run settled (or was given, unsettled), once, before its
+    /// shot (also when none follows). A sink that has kept what it needs
+    /// of the bed's bodies returns true: the engine lets them go as soon as
+    /// the shot's world holds them, and the prepared bed it returns has
+    /// none. (False, the default: they are returned.)
+    fn settled(&mut self, _bed: &PreparedBed) -> bool {
+        false
+    }
 }
 
 /// A sink that keeps samples in memory.

@@ -241,8 +241,10 @@ impl BodiesState {
         put(&mut b.work, self.work.clone(), what, "work")?;
         put(&mut b.dashpot, self.dashpot.clone(), what, "dashpot")?;
         put(&mut b.wall_work, self.wall_work.clone(), what, "wall_work")?;
-        put(&mut b.wall_f, v3s(&self.wall_f), what, "wall_f")?;
-        put(&mut b.wall_t, v3s(&self.wall_t), what, "wall_t")?;
+        if b.layout.wall_last {
+            put(&mut b.wall_f, v3s(&self.wall_f), what, "wall_f")?;
+            put(&mut b.wall_t, v3s(&self.wall_t), what, "wall_t")?;
+        }
         put(&mut b.last_step, v3s(&self.last_step), what, "last_step")?;
         Ok(())
     }
@@ -292,8 +294,13 @@ impl World {
                 .map(|s| std::array::from_fn(|k| [s[k].x, s[k].y, s[k].z]))
                 .collect()
         };
+        // The beads' last wall forces in their per-bead form (the world
+        // keeps those of the beads near a wall only).
+        let mut beads = BodiesState::of(&self.beads);
+        let (wall_f, wall_t) = self.wall_last_per_bead();
+        (beads.wall_f, beads.wall_t) = (p3s(&wall_f), p3s(&wall_t));
         WorldState {
-            beads: BodiesState::of(&self.beads),
+            beads,
             large: BodiesState::of(&self.large),
             time: self.time,
             steps: self.counters.steps,
@@ -306,7 +313,7 @@ impl World {
             shear: p3s(&self.shear),
             wall_shear: five(&self.wall_springs_per_bead()),
             large_wall_shear: five(&self.large_wall_shear),
-            large_shear: p3s(&self.large_shear),
+            large_shear: p3s(&self.large_springs_per_bead()),
             cand: self.cand.clone(),
             cand_start: self.cand_start.clone(),
             cand_ref: p3s(&self.cand_ref),
@@ -351,14 +358,37 @@ impl World {
         check(
             "wall_shear",
             s.wall_shear.len(),
-            w.wall_slot.len() * w.needs.history_width.max(1),
+            if w.needs.history {
+                w.wall_slot.len() * w.needs.history_width.max(1)
+            } else {
+                0
+            },
+        )?;
+        // The beads' last wall forces, as the layout would store them per
+        // bead.
+        let book = w.needs.layout().dissipation && w.needs.walls;
+        let rot = w.needs.rotation;
+        check(
+            "beads.wall_f",
+            s.beads.wall_f.len(),
+            if book { n } else { 0 },
+        )?;
+        check(
+            "beads.wall_t",
+            s.beads.wall_t.len(),
+            if book && rot { n } else { 0 },
         )?;
         check(
             "large_wall_shear",
             s.large_wall_shear.len(),
             w.large_wall_shear.len(),
         )?;
-        check("large_shear", s.large_shear.len(), w.large_shear.len())?;
+        let per_bead = if w.needs.history {
+            n * w.large.len() * w.needs.history_width
+        } else {
+            0
+        };
+        check("large_shear", s.large_shear.len(), per_bead)?;
         check("cand_start", s.cand_start.len(), w.cand_start.len())?;
         check("cand_ref", s.cand_ref.len(), w.cand_ref.len())?;
         let nc = s.cand_start.last().copied().unwrap_or(0);
@@ -375,13 +405,14 @@ impl World {
         };
         w.shear = v3s(&s.shear);
         w.set_wall_springs_per_bead(five(&s.wall_shear));
+        w.set_wall_last_per_bead(&v3s(&s.beads.wall_f), &v3s(&s.beads.wall_t));
         // (After the wall springs: the marking clears those of the beads
         // near no wall.)
         w.mark_wall_near();
         w.large_wall_shear = five(&s.large_wall_shear);
-        w.large_shear = v3s(&s.large_shear);
         w.cand = s.cand.clone();
         w.cand_start = s.cand_start.clone();
+        w.set_large_springs_per_bead(&v3s(&s.large_shear));
         w.cand_ref = v3s(&s.cand_ref);
         w.cand_f = v3s(&s.cand_f);
         // The slots are zero (the pair pass writes each before the gather

@@ -15,7 +15,7 @@ use std::borrow::Borrow;
 use std::time::Instant;
 
 use super::V3;
-use super::bodies::{Bodies, BodyInit};
+use super::bodies::{Bodies, BodyInit, Layout};
 use super::contact::{
     Cdt, CoulombTangential, Epsd, Hertz, Hooke, MindlinTangential, NoTangential, Normal, PairCoef,
     PaperTangential, Rolled, Tangential, epsd_energy, epsd_stiffness, mindlin_energy,
@@ -136,11 +136,19 @@ pub struct World {
     /// near no wall has none (its springs are zero), so a bed carries
     /// springs for its beads along the walls, not for all of them.
     pub(super) wall_shear: Vec<[V3; 5]>,
-    /// Per bead, where its wall springs are in `wall_shear` (`NO_SLOT`:
-    /// none); empty unless the model keeps history and has walls.
+    /// Per bead, where its wall springs are in `wall_shear` and its last
+    /// wall force in `wall_last` (`NO_SLOT`: none); empty unless there are
+    /// walls and the model keeps history or counts the walls' work (and
+    /// under the study's kernels).
     pub(super) wall_slot: Vec<u32>,
     /// The last build's `wall_shear`, kept for its capacity.
     wall_shear_old: Vec<[V3; 5]>,
+    /// The last wall force and torque (zero unless rotating) of the beads
+    /// near a wall, by wall slot: the wall book's trapezoid's older end
+    /// (empty unless dissipating with walls). A bead near no wall touched
+    /// none at the last step: its last wall force is zero.
+    pub(super) wall_last: Vec<[V3; 2]>,
+    wall_last_old: Vec<[V3; 2]>,
     pub(super) large_wall_shear: Vec<[V3; 5]>,
     /// Candidate beads of every large body, ascending: large body `b` has
     /// `cand[cand_start[b]..cand_start[b + 1]]`, with one force (torque,
@@ -152,8 +160,16 @@ pub struct World {
     pub(super) cand_p: Vec<f64>,
     /// Positions of the large bodies when their candidates were drawn.
     pub(super) cand_ref: Vec<V3>,
-    /// Tangential history of large body `b` with bead `i` at `b * n + i`.
+    /// The last draw's candidates and their starts, kept to carry the
+    /// springs over to the next draw (and for their capacity).
+    pub(super) cand_old: Vec<u32>,
+    pub(super) cand_start_old: Vec<usize>,
+    /// Tangential history of each candidate slot (`history_width` per
+    /// slot, in `cand`'s order): a large body keeps springs with its
+    /// candidates only, not with every bead.
     pub(super) large_shear: Vec<V3>,
+    /// The last draw's `large_shear`, kept for its capacity.
+    pub(super) large_shear_old: Vec<V3>,
     pub(super) large_f: Vec<V3>,
     pub(super) large_t: Vec<V3>,
     /// Each large body's wall force and torque of the current step.
@@ -187,6 +203,24 @@ impl World {
     /// [`World::new`] of `bodies` and one more body after them (the ball
     /// added to a bed), without a copy of the whole bed to append it to.
     pub fn with(model: Model, bodies: &[BodyInit], more: Option<&BodyInit>) -> Self {
+        let mut w = World::arranged(model, bodies, more);
+        w.init_accelerations();
+        w
+    }
+
+    /// [`World::with`] of bodies it owns: they go once the world holds
+    /// them, before its neighbour list and springs are made (a bed's
+    /// bodies and a whole world are never held at once).
+    pub fn with_owned(model: Model, bodies: Vec<BodyInit>, more: Option<&BodyInit>) -> Self {
+        let mut w = World::arranged(model, &bodies, more);
+        drop(bodies);
+        w.init_accelerations();
+        w
+    }
+
+    /// The bodies of [`World::with`] in the world's order, its integrator
+    /// not started.
+    fn arranged(model: Model, bodies: &[BodyInit], more: Option<&BodyInit>) -> Self {
         // References to the bodies, sorted: no copy of the bed.
         let all = || bodies.iter().chain(more);
         let of = |m: Material| -> Vec<&BodyInit> {
@@ -199,10 +233,7 @@ impl World {
             spatial_order(&mut beads, model.gravity, model.skin);
         }
         let large = of(Material::Ball);
-        let mut w = World::assemble(model, &beads, &large);
-        drop(beads);
-        w.init_accelerations();
-        w
+        World::assemble(model, &beads, &large)
     }
 
     /// A world of these beads and large bodies in this order, its buffers
@@ -218,9 +249,17 @@ impl World {
         let n = beads.len();
         let nl_ = large.len();
         let sized = |on: bool, len: usize| if on { len } else { 0 };
+        let study = model.profile == Profile::StudyCode;
+        // The beads' last wall forces go with their wall slots (the study's
+        // kernels keep them per bead: they test every bead).
+        let wall_book = needs.layout().dissipation && needs.walls && !study;
+        let bead_layout = Layout {
+            wall_last: study,
+            ..needs.layout()
+        };
         World {
             model,
-            beads: Bodies::new(beads, needs.layout()),
+            beads: Bodies::new(beads, bead_layout),
             large: Bodies::new(large, needs.layout()),
             time: 0.0,
             counters: Counters::default(),
@@ -236,8 +275,10 @@ impl World {
             t_own: vec![V3::zeros(); sized(rot, n)],
             shear: Vec::new(),
             wall_shear: Vec::new(),
-            wall_slot: vec![NO_SLOT; sized(hist && model.walls.any(), n)],
+            wall_slot: vec![NO_SLOT; sized((hist || wall_book) && model.walls.any() && !study, n)],
             wall_shear_old: Vec::new(),
+            wall_last: Vec::new(),
+            wall_last_old: Vec::new(),
             large_wall_shear: vec![[V3::zeros(); 5]; sized(hist, nl_ * hw)],
             cand: Vec::new(),
             cand_start: vec![0; nl_ + 1],
@@ -245,7 +286,10 @@ impl World {
             cand_t: Vec::new(),
             cand_p: Vec::new(),
             cand_ref: vec![V3::zeros(); nl_],
-            large_shear: vec![V3::zeros(); sized(hist, n * nl_ * hw)],
+            cand_old: Vec::new(),
+            cand_start_old: vec![0; nl_ + 1],
+            large_shear: Vec::new(),
+            large_shear_old: Vec::new(),
             large_f: vec![V3::zeros(); nl_],
             large_t: vec![V3::zeros(); nl_],
             large_wall: vec![(V3::zeros(), V3::zeros()); nl_],
@@ -433,29 +477,95 @@ impl World {
         // to zero): they touch none until the next list build, so the
         // gather never reads them (a contact's spring is zero once it has
         // ended). The others keep theirs, or start at zero, in bead order.
+        // So are their last wall forces: they touched none at the last
+        // step (a bead within its radius of a wall, where it was or where
+        // it will be, is near it).
         if self.wall_slot.is_empty() {
             return;
         }
+        let (springs, book) = (self.needs.history, self.wall_book());
         let hw = self.needs.history_width.max(1);
         let mut pool = std::mem::take(&mut self.wall_shear_old);
+        let mut last = std::mem::take(&mut self.wall_last_old);
         pool.clear();
+        last.clear();
+        let mut next = 0;
         for (slot, &near) in self.wall_slot.iter_mut().zip(&self.wall_near) {
-            let old = (*slot != NO_SLOT).then(|| *slot as usize * hw);
+            let old = (*slot != NO_SLOT).then_some(*slot as usize);
             *slot = NO_SLOT;
             if near {
-                *slot = (pool.len() / hw) as u32;
-                match old {
-                    Some(at) => pool.extend_from_slice(&self.wall_shear[at..at + hw]),
-                    None => pool.resize(pool.len() + hw, [V3::zeros(); 5]),
+                *slot = next;
+                next += 1;
+                if springs {
+                    match old {
+                        Some(at) => {
+                            pool.extend_from_slice(&self.wall_shear[at * hw..(at + 1) * hw])
+                        }
+                        None => pool.resize(pool.len() + hw, [V3::zeros(); 5]),
+                    }
                 }
+                if book {
+                    last.push(old.map_or([V3::zeros(); 2], |at| self.wall_last[at]));
+                }
+            } else if let (Some(at), true) = (old, book) {
+                debug_assert_eq!(self.wall_last[at], [V3::zeros(); 2]);
             }
         }
         self.wall_shear_old = std::mem::replace(&mut self.wall_shear, pool);
+        self.wall_last_old = std::mem::replace(&mut self.wall_last, last);
+    }
+
+    /// The beads' last wall forces are kept by wall slot (dissipating with
+    /// walls, under the engine's own kernels).
+    pub(super) fn wall_book(&self) -> bool {
+        !self.beads.wall_work.is_empty() && !self.beads.layout.wall_last
+    }
+
+    /// The beads' last wall force and torque, per bead (zero for a bead
+    /// with none stored; the torque empty unless rotating): the form a
+    /// snapshot keeps.
+    pub(super) fn wall_last_per_bead(&self) -> (Vec<V3>, Vec<V3>) {
+        if !self.wall_book() {
+            return (self.beads.wall_f.clone(), self.beads.wall_t.clone());
+        }
+        let n = self.beads.len();
+        let last = |i: usize| {
+            self.wall_slot_of(i)
+                .map_or([V3::zeros(); 2], |at| self.wall_last[at])
+        };
+        let f = (0..n).map(|i| last(i)[0]).collect();
+        let t = if self.needs.rotation {
+            (0..n).map(|i| last(i)[1]).collect()
+        } else {
+            Vec::new()
+        };
+        (f, t)
+    }
+
+    /// Every bead's last wall force and torque from their per-bead form
+    /// (a snapshot's, of its layout's lengths), before the next
+    /// [`World::mark_wall_near`] keeps those of the beads near a wall;
+    /// after [`World::set_wall_springs_per_bead`].
+    pub(super) fn set_wall_last_per_bead(&mut self, f: &[V3], t: &[V3]) {
+        if self.wall_book() {
+            for (i, slot) in self.wall_slot.iter_mut().enumerate() {
+                *slot = i as u32;
+            }
+            self.wall_last = (0..f.len())
+                .map(|i| [f[i], t.get(i).copied().unwrap_or_else(V3::zeros)])
+                .collect();
+        } else {
+            self.beads.wall_f = f.to_vec();
+            self.beads.wall_t = t.to_vec();
+        }
     }
 
     /// The wall springs of every bead, `history_width` per bead (zero for
     /// a bead that has none stored): the form a snapshot keeps.
     pub(super) fn wall_springs_per_bead(&self) -> Vec<[V3; 5]> {
+        if !self.needs.history {
+            return Vec::new();
+        }
         let hw = self.needs.history_width.max(1);
         let mut all = vec![[V3::zeros(); 5]; self.wall_slot.len() * hw];
         for (i, s) in all.chunks_exact_mut(hw).enumerate() {
@@ -479,6 +589,9 @@ impl World {
     /// the next [`World::mark_wall_near`] keeps those of the beads near a
     /// wall.
     pub(super) fn set_wall_springs_per_bead(&mut self, all: Vec<[V3; 5]>) {
+        if !self.needs.history {
+            return;
+        }
         for (i, slot) in self.wall_slot.iter_mut().enumerate() {
             *slot = i as u32;
         }
@@ -672,10 +785,9 @@ impl World {
         }
         // Then the large bodies' contacts, after the beads'.
         let lg = &self.large;
-        let n = b.len();
         for k in 0..lg.len() {
-            for &i in &self.cand[self.cand_start[k]..self.cand_start[k + 1]] {
-                let i = i as usize;
+            for slot in self.cand_start[k]..self.cand_start[k + 1] {
+                let i = self.cand[slot] as usize;
                 let r = (b.x[i] - lg.x[k]).norm();
                 if let Some((xi, d, r_eff)) = spheres(b.radius[i], lg.radius[k], r) {
                     note(
@@ -684,7 +796,7 @@ impl World {
                         d,
                         &c.ball_bead,
                         r_eff,
-                        hist(&self.large_shear, k * n + i, hw),
+                        hist(&self.large_shear, slot, hw),
                     );
                 }
             }
@@ -882,6 +994,21 @@ impl World {
         all
     }
 
+    /// [`World::bodies`] of a world that is done with: its neighbour list,
+    /// springs and slots go first, so the bodies' plain copy is made
+    /// beside the bodies' arrays only, not beside the whole world.
+    pub fn into_bodies(self) -> Vec<BodyInit> {
+        let (beads, large) = self.into_arrays();
+        let mut all = beads.to_init(Material::Bead);
+        all.extend(large.inits(Material::Ball));
+        all
+    }
+
+    /// The bodies' arrays; the rest of the world is dropped on return.
+    fn into_arrays(self) -> (Bodies, Bodies) {
+        (self.beads, self.large)
+    }
+
     /// Append a body as a large body (the ball), then restart the integrator.
     pub fn add_large(&mut self, body: BodyInit) {
         let mut all = self.bodies();
@@ -984,6 +1111,83 @@ mod tests {
         assert_eq!(all.len(), 2 * hw);
         assert_eq!(all[0], w.wall_shear[a]);
         assert_eq!(all[hw], [V3::zeros(); 5]);
+        // So with the last wall force (the wall book's): by wall slot, none
+        // stored per bead, kept over the build; a snapshot's per-bead form
+        // has the bead in the air's zero.
+        assert!(w.beads.wall_f.is_empty() && w.beads.wall_t.is_empty());
+        assert_eq!(w.wall_last.len(), 1, "one bead's last wall force");
+        let (a, b) = (w.wall_slot[0] as usize, rebuilt.wall_slot[0] as usize);
+        assert!(w.wall_last[a][0].z > 0.0, "{:?}", w.wall_last[a]);
+        assert!(w.wall_last[a][1].norm() > 0.0, "the floor's torque");
+        assert_eq!(w.wall_last[a], rebuilt.wall_last[b]);
+        assert_eq!(w.beads.wall_work, rebuilt.beads.wall_work);
+        let (f, t) = w.wall_last_per_bead();
+        assert_eq!((f[0], t[0]), (w.wall_last[a][0], w.wall_last[a][1]));
+        assert_eq!((f[1], t[1]), (V3::zeros(), V3::zeros()));
+    }
+
+    /// The ball keeps springs with its candidates only, and carries them
+    /// over a new draw of its candidates: a ball sliding on a bead steps
+    /// alike with and without a draw in between.
+    #[test]
+    fn the_balls_springs_are_kept_with_its_candidates_over_a_draw() {
+        use crate::scenario::params::Material;
+        let mut p = Params::default();
+        p.contact.tangential = TangentialKind::Coulomb;
+        let (r, rb) = (0.0075, 0.02);
+        let body = |id: u32, pos: V3, vel: V3, radius: f64, material: Material| BodyInit {
+            id,
+            pos,
+            vel,
+            omega: V3::zeros(),
+            radius,
+            mass: if material == Material::Ball {
+                0.3
+            } else {
+                0.085
+            },
+            material,
+        };
+        let bodies = [
+            body(0, V3::new(0.2, 0.2, r), V3::zeros(), r, Material::Bead),
+            body(1, V3::new(0.05, 0.05, 0.3), V3::zeros(), r, Material::Bead),
+            body(2, V3::new(0.1, 0.3, r), V3::zeros(), r, Material::Bead),
+            body(
+                3,
+                V3::new(0.2, 0.2, 2.0 * r + rb - 1e-5),
+                V3::new(0.03, 0.0, 0.0),
+                rb,
+                Material::Ball,
+            ),
+        ];
+        let mut w = World::new(Model::from_params(&p), &bodies);
+        for _ in 0..20 {
+            w.step();
+        }
+        let hw = w.needs.history_width;
+        assert_eq!(w.cand, [0], "the bead under the ball, no other");
+        assert_eq!(w.large_shear.len(), hw, "springs for the candidate only");
+        let spring = w.large_shear[0];
+        assert!(spring.norm() > 0.0, "{spring:?}");
+        let mut drawn = w.clone();
+        drawn.cand_ref[0] = V3::repeat(1.0);
+        let draws = drawn.counters.candidate_builds;
+        for _ in 0..5 {
+            w.step();
+            drawn.step();
+        }
+        assert_eq!(drawn.counters.candidate_builds, draws + 1);
+        assert_eq!(w.counters.candidate_builds, draws);
+        assert_eq!(w.large_shear, drawn.large_shear);
+        assert_ne!(w.large_shear[0], spring, "the spring moved on");
+        assert_eq!(w.large.x, drawn.large.x);
+        assert_eq!(w.beads.x, drawn.beads.x);
+        // A snapshot's form: every bead's spring with the ball, zero for
+        // the beads that are no candidates.
+        let all = w.large_springs_per_bead();
+        assert_eq!(all.len(), 3 * hw);
+        assert_eq!(all[0], w.large_shear[0]);
+        assert!(all[hw..].iter().all(|s| *s == V3::zeros()));
     }
 
     #[test]

@@ -43,6 +43,14 @@ struct RunSink<'a> {
     trajectory_until: Option<f64>,
     side: f64,
     progress: &'a mut dyn FnMut(Phase, f64),
+    params: &'a Params,
+    /// Where the settled bed goes (`bed.xyz`), written as the shot starts
+    /// so that the engine need not keep the bed's bodies through the shot.
+    bed_file: PathBuf,
+    bed_written: bool,
+    /// What the drag fit needs of the settled bed (see [`surface_offset`]),
+    /// once the bed was written.
+    bed_offset: Option<Option<f64>>,
 }
 
 impl Sink for RunSink<'_> {
@@ -75,6 +83,24 @@ impl Sink for RunSink<'_> {
         self.checkpointer
             .as_mut()
             .is_some_and(|c| c.due(phase, steps))
+    }
+    fn settled(&mut self, bed: &PreparedBed) -> bool {
+        let beds = bed
+            .bodies
+            .iter()
+            .filter(|b| b.material == Material::Bead)
+            .copied();
+        let at = bed.outcome.as_ref().map_or(0.0, |o| o.time);
+        let side = self.side;
+        // (A failed write is written again, and reported, at the run's end,
+        // from the bodies the engine then keeps.)
+        self.bed_written =
+            store::write_atomic_with(&self.bed_file, |out| xyz::write_xyz(out, beds, side, at))
+                .is_ok();
+        if self.bed_written {
+            self.bed_offset = Some(surface_offset(self.params, &bed.bodies));
+        }
+        self.bed_written
     }
     fn checkpoint(&mut self, snap: &Snapshot) {
         let Some(c) = &mut self.checkpointer else {
@@ -385,8 +411,12 @@ fn run_into(
         trajectory_until: p.output.trajectory_until,
         side: p.container.side,
         progress,
+        params: p,
+        bed_file: w.path("bed.xyz"),
+        bed_written: false,
+        bed_offset: None,
     };
-    let file_bed = match source {
+    let mut file_bed = match source {
         BedSource::Compute => bed_from_file(p)?,
         BedSource::Shared { .. } => None,
     };
@@ -401,7 +431,12 @@ fn run_into(
         }
         let r = match source {
             BedSource::Compute => {
-                engine::simulate(p, file_bed.clone(), sink).map(|(o, b, w)| (o, Cow::Owned(b), w))
+                // The first run takes the bed read from its file (no copy
+                // of it kept through the run); a timing repeat reads the
+                // file again (one gone since makes the repeat differ, and
+                // it is reported so).
+                let bed = file_bed.take().or_else(|| bed_from_file(p).ok().flatten());
+                engine::simulate(p, bed, sink).map(|(o, b, w)| (o, Cow::Owned(b), w))
             }
             BedSource::Shared { bed: b, .. } => {
                 let (o, w) = engine::shoot(p, b, sink);
@@ -532,7 +567,11 @@ fn run_into(
             meta.stop_reason = last.map(|o| o.reason);
             meta.detail = last.map(|o| o.detail.clone()).unwrap_or_default();
             meta.collision = outcome.collision;
-            meta.drag = drag_metrics(p, &sink.samples, outcome.shot.as_ref(), &prepared.bodies);
+            let offset = match sink.bed_offset {
+                Some(o) => o,
+                None => surface_offset(p, &prepared.bodies),
+            };
+            meta.drag = drag_metrics(p, &sink.samples, outcome.shot.as_ref(), offset);
             // A column left to spread on the floor: its angle of repose.
             let spread = !p.container.walls || p.container.release;
             if spread && p.container.floor && !p.ball.enabled {
@@ -573,9 +612,11 @@ fn run_into(
                 .filter(|b| b.material == Material::Bead)
                 .copied();
             let settled_at = prepared.outcome.as_ref().map_or(0.0, |o| o.time);
-            store::write_atomic_with(&w.path("bed.xyz"), |out| {
-                xyz::write_xyz(out, beds, side, settled_at)
-            })?;
+            if !sink.bed_written {
+                store::write_atomic_with(&w.path("bed.xyz"), |out| {
+                    xyz::write_xyz(out, beds, side, settled_at)
+                })?;
+            }
             let fin = world
                 .beads
                 .inits(Material::Bead)
@@ -624,16 +665,12 @@ fn test_repeat_differs() -> Option<u32> {
 
 /// The drag-law fit of a run's shot (`analysis::drag`), with depths from
 /// the local surface under the ball rather than the highest bead.
-fn drag_metrics(
-    p: &Params,
-    samples: &[engine::Sample],
-    shot: Option<&engine::PhaseOutcome>,
-    bed: &[BodyInit],
-) -> Option<crate::analysis::drag::DragMetrics> {
+/// How far the settled bed's highest top stands above its surface under
+/// the ball (the drag fit's depth is measured from that surface); none for
+/// a bed without beads or a surface there.
+fn surface_offset(p: &Params, bed: &[BodyInit]) -> Option<f64> {
     use crate::analysis::drag;
-    let shot = shot?;
-    let g = -p.gravity.vector[2];
-    if !p.ball.enabled || g <= 0.0 {
+    if !p.ball.enabled {
         return None;
     }
     let beads = || {
@@ -644,7 +681,22 @@ fn drag_metrics(
     let highest = beads().map(|(x, r)| x[2] + r).reduce(f64::max)?;
     let w = p.container.side;
     let surface = drag::local_surface(beads(), (0.5 * w, 0.5 * w), p.ball.diameter, p.bed.d_hi)?;
-    let offset = highest - surface;
+    Some(highest - surface)
+}
+
+fn drag_metrics(
+    p: &Params,
+    samples: &[engine::Sample],
+    shot: Option<&engine::PhaseOutcome>,
+    offset: Option<f64>,
+) -> Option<crate::analysis::drag::DragMetrics> {
+    use crate::analysis::drag;
+    let shot = shot?;
+    let g = -p.gravity.vector[2];
+    if !p.ball.enabled || g <= 0.0 {
+        return None;
+    }
+    let offset = offset?;
     let r = 0.5 * p.ball.diameter;
     let (mut t, mut depth, mut bottom) = (Vec::new(), Vec::new(), Vec::new());
     for s in samples.iter().filter(|s| s.phase == engine::Phase::Shot) {
