@@ -71,18 +71,31 @@ impl World {
         let mut springs = std::mem::take(&mut self.large_shear_old);
         springs.clear();
         springs.resize(self.cand.len() * hw, V3::zeros());
-        let (old, new) = (&self.cand_old, &self.cand);
+        let (old, new, held) = (&self.cand_old, &self.cand, &self.large_shear);
+        // (A dropped candidate's spring is zero: checked in the unit
+        // tests' build, whose scenes run every model with a ball.)
+        let dropped = |k: usize| {
+            if cfg!(test) {
+                let s = &held[k * hw..(k + 1) * hw];
+                assert!(
+                    s.iter().all(|v| *v == V3::zeros()),
+                    "a candidate dropped: {s:?}"
+                );
+            }
+        };
         for b in 0..self.large.len() {
             let (mut k, k_end) = (self.cand_start_old[b], self.cand_start_old[b + 1]);
             for m in self.cand_start[b]..self.cand_start[b + 1] {
                 while k < k_end && old[k] < new[m] {
+                    dropped(k);
                     k += 1;
                 }
                 if k < k_end && old[k] == new[m] {
-                    springs[m * hw..(m + 1) * hw]
-                        .copy_from_slice(&self.large_shear[k * hw..(k + 1) * hw]);
+                    springs[m * hw..(m + 1) * hw].copy_from_slice(&held[k * hw..(k + 1) * hw]);
+                    k += 1;
                 }
             }
+            (k..k_end).for_each(dropped);
         }
         self.large_shear_old = std::mem::replace(&mut self.large_shear, springs);
     }

@@ -507,8 +507,14 @@ impl World {
                 if book {
                     last.push(old.map_or([V3::zeros(); 2], |at| self.wall_last[at]));
                 }
-            } else if let (Some(at), true) = (old, book) {
-                debug_assert_eq!(self.wall_last[at], [V3::zeros(); 2]);
+            } else if let (Some(at), true, true) = (old, book, cfg!(test)) {
+                // (Checked in the unit tests' build, whose scenes run every
+                // model with walls.)
+                assert_eq!(
+                    self.wall_last[at],
+                    [V3::zeros(); 2],
+                    "a bead leaving a wall"
+                );
             }
         }
         self.wall_shear_old = std::mem::replace(&mut self.wall_shear, pool);
