@@ -1,0 +1,50 @@
+#!/usr/bin/env bash
+# Memory per bead on a large frictional bed (docs/speed.md, "what a bead
+# carries"): issue 21's target is 500 B per bead beyond the binary's own
+# footprint on a 10^6-bead bed settled and shot.
+#
+#   scripts/bench-memory.sh [BEADS] BINARY...
+#
+#   e.g. scripts/bench-memory.sh 1000000 target/release/cannonball /tmp/cb-old
+#
+# Each binary runs scenarios/uehara.toml (Coulomb friction with rotation,
+# walls, the ball) on a generated bed of BEADS beads (default 10^6) in a
+# box scaled to keep the bed's depth (0.57 m for 10^6), 100 settle steps
+# and 100 shot steps on 1 thread, and a 400-bead run of the same scene
+# (its footprint); it prints both peak resident sets (GNU time's %M, MB of
+# 10^6 B), the run's wall time and the bytes per bead beyond the small
+# run. The peak is the stepping, which a whole settle and shot only repeat
+# for longer. The page cache is dropped first where that is allowed (a
+# binary copied just before it runs is mapped with more of its pages
+# resident); each small run is repeated and the larger figure kept.
+set -euo pipefail
+BEADS=1000000
+if [[ ${1:-} =~ ^[0-9]+$ ]]; then BEADS=$1; shift; fi
+[ $# -ge 1 ] || { echo "usage: $0 [BEADS] BINARY..." >&2; exit 2; }
+ROOT=$(cd "$(dirname "$0")/.." && pwd)
+SCEN=$ROOT/scenarios/uehara.toml
+W=$(mktemp -d /tmp/cannonball-bench-memory.XXXXXX)
+trap 'rm -rf "$W"' EXIT
+SIDE=$(python3 -c "print(round(0.57 * ($BEADS / 1e6) ** 0.5, 4))")
+SHORT=(--set settle.min_time=0.001 --set settle.max_time=0.0011
+       --set stop.min_time=0.001 --set stop.max_time=0.001)
+sync; echo 1 > /proc/sys/vm/drop_caches 2>/dev/null || true
+run() { # binary, beads, side -> "peak_KiB seconds"
+  rm -rf "$W/run"
+  /usr/bin/time -o "$W/t" -f "%M %e" "$1" run "$SCEN" -j 1 --out "$W/run" \
+    --set bed.count="$2" --set box.side="$3" "${SHORT[@]}" >/dev/null 2>&1
+  cat "$W/t"
+}
+echo "$BEADS beads, box $SIDE m, 100 + 100 steps, 1 thread; $(nproc) CPUs"
+for b in "$@"; do
+  read -r s1 _ <<<"$(run "$b" 400 0.057)"
+  read -r big secs <<<"$(run "$b" "$BEADS" "$SIDE")"
+  read -r s2 _ <<<"$(run "$b" 400 0.057)"
+  python3 - "$b" "$s1" "$s2" "$big" "$secs" "$BEADS" <<'PY'
+import sys
+b, s1, s2, big, secs, n = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4]), sys.argv[5], int(sys.argv[6])
+small = max(s1, s2) * 1024
+big = big * 1024
+print("%s: peak %.1f MB (%s s), 400 beads %.1f MB, %.0f B per bead beyond it" % (b, big / 1e6, secs, small / 1e6, (big - small) / n))
+PY
+done
