@@ -280,6 +280,11 @@ pub fn shoot(p: &Params, prepared: &PreparedBed, sink: &mut dyn Sink) -> (RunOut
         );
     }
     let (shot, w) = shot_phase(p, prepared, sink);
+    shot_outcome(prepared, shot, w)
+}
+
+/// The run's outcome: the settle's, then the shot on `w`.
+fn shot_outcome(prepared: &PreparedBed, shot: PhaseOutcome, w: World) -> (RunOutcome, World) {
     let ps = prepared.particle_steps + shot.steps * w.len() as u64;
     (
         RunOutcome {
@@ -309,16 +314,7 @@ fn shoot_own(p: &Params, prepared: &mut PreparedBed, sink: &mut dyn Sink) -> (Ru
         return shoot(p, prepared, sink);
     }
     let (shot, w) = shot_phase_owned(p, prepared, sink);
-    let ps = prepared.particle_steps + shot.steps * w.len() as u64;
-    (
-        RunOutcome {
-            settle: prepared.outcome.clone(),
-            shot: Some(shot),
-            particle_steps: ps,
-            collision: None,
-        },
-        w,
-    )
+    shot_outcome(prepared, shot, w)
 }
 
 /// A whole run: bed, settle, shot. Returns the outcome, the prepared bed and

@@ -47,9 +47,8 @@ struct RunSink<'a> {
     /// Where the settled bed goes (`bed.xyz`), written as the shot starts
     /// so that the engine need not keep the bed's bodies through the shot.
     bed_file: PathBuf,
-    bed_written: bool,
-    /// What the drag fit needs of the settled bed (see [`surface_offset`]),
-    /// once the bed was written.
+    /// Once that file is written: what the drag fit needs of the settled
+    /// bed (see [`surface_offset`]).
     bed_offset: Option<Option<f64>>,
 }
 
@@ -85,22 +84,12 @@ impl Sink for RunSink<'_> {
             .is_some_and(|c| c.due(phase, steps))
     }
     fn settled(&mut self, bed: &PreparedBed) -> bool {
-        let beds = bed
-            .bodies
-            .iter()
-            .filter(|b| b.material == Material::Bead)
-            .copied();
-        let at = bed.outcome.as_ref().map_or(0.0, |o| o.time);
-        let side = self.side;
         // (A failed write is written again, and reported, at the run's end,
         // from the bodies the engine then keeps.)
-        self.bed_written =
-            store::write_atomic_with(&self.bed_file, |out| xyz::write_xyz(out, beds, side, at))
-                .is_ok();
-        if self.bed_written {
+        if write_bed(&self.bed_file, bed, self.side).is_ok() {
             self.bed_offset = Some(surface_offset(self.params, &bed.bodies));
         }
-        self.bed_written
+        self.bed_offset.is_some()
     }
     fn checkpoint(&mut self, snap: &Snapshot) {
         let Some(c) = &mut self.checkpointer else {
@@ -413,7 +402,6 @@ fn run_into(
         progress,
         params: p,
         bed_file: w.path("bed.xyz"),
-        bed_written: false,
         bed_offset: None,
     };
     let mut file_bed = match source {
@@ -606,16 +594,8 @@ fn run_into(
             // of the bodies or of the text (at the run's end these copies
             // were its peak of memory).
             let side = p.container.side;
-            let beds = prepared
-                .bodies
-                .iter()
-                .filter(|b| b.material == Material::Bead)
-                .copied();
-            let settled_at = prepared.outcome.as_ref().map_or(0.0, |o| o.time);
-            if !sink.bed_written {
-                store::write_atomic_with(&w.path("bed.xyz"), |out| {
-                    xyz::write_xyz(out, beds, side, settled_at)
-                })?;
+            if sink.bed_offset.is_none() {
+                write_bed(&w.path("bed.xyz"), &prepared, side)?;
             }
             let fin = world
                 .beads
@@ -665,6 +645,18 @@ fn test_repeat_differs() -> Option<u32> {
 
 /// The drag-law fit of a run's shot (`analysis::drag`), with depths from
 /// the local surface under the ball rather than the highest bead.
+/// `bed.xyz`: the prepared bed's beads, streamed from its bodies as they
+/// are, at the time its settle ended.
+fn write_bed(path: &Path, bed: &PreparedBed, side: f64) -> Result<(), StoreError> {
+    let beads = bed
+        .bodies
+        .iter()
+        .filter(|b| b.material == Material::Bead)
+        .copied();
+    let at = bed.outcome.as_ref().map_or(0.0, |o| o.time);
+    store::write_atomic_with(path, |out| xyz::write_xyz(out, beads, side, at))
+}
+
 /// How far the settled bed's highest top stands above its surface under
 /// the ball (the drag fit's depth is measured from that surface); none for
 /// a bed without beads or a surface there.
