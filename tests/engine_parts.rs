@@ -200,12 +200,16 @@ fn the_verlet_list_is_every_pair_within_the_cut_once_with_its_reverse_index() {
 
 /// A rebuild carries each surviving pair's history, `hw` vectors of it
 /// (the shear spring, and a rolling spring's: `Tangential::HW`), and
-/// starts new pairs at zero.
+/// starts new pairs at zero. The largest bed has more bodies than one
+/// round of the build's search (64 chunks of 256): its list is searched
+/// in two rounds, written over the old one.
 #[test]
 fn a_rebuild_keeps_the_history_of_pairs_that_stay_and_zeroes_new_ones() {
     let skin = 0.002;
-    for (n, hw) in [(400, 1), (60, 1), (400, 2), (60, 2)] {
-        let (x, r) = beads(n, 0.08, 5);
+    for (n, hw) in [(400, 1), (60, 1), (400, 2), (60, 2), (17_000, 1)] {
+        // The same density of bodies at every n.
+        let side = 0.08 * (n as f64 / 400.0).cbrt().max(1.0);
+        let (x, r) = beads(n, side, 5);
         let mut l = VerletList::new(skin, true);
         let mut h = Vec::new();
         l.build(&x, &r, Some((&mut h, hw)));
@@ -242,7 +246,7 @@ fn a_rebuild_keeps_the_history_of_pairs_that_stay_and_zeroes_new_ones() {
         }
         assert!(kept > 0 && fresh > 0, "kept {kept}, new {fresh}");
         // Another number of bodies: nothing carries over.
-        let (z, rz) = beads(n + 1, 0.08, 5);
+        let (z, rz) = beads(n + 1, side, 5);
         l.build(&z, &rz, Some((&mut h, hw)));
         assert_eq!(h.len(), l.pairs() * hw);
         assert!(h.iter().all(|v| *v == V3::zeros()));

@@ -160,9 +160,10 @@ pub struct VerletList {
     pub grid: CellGrid,
     pub skin: f64,
     pub builds: u64,
-    // scratch for carrying history over a rebuild
-    old_start: Vec<u32>,
-    old_nbr: Vec<u32>,
+    /// Scratch: the reverse slots' cursors of a build.
+    cursor: Vec<u32>,
+    /// The chunk buffers of one round of a build's search (a round's
+    /// worth of the list, not the whole list's).
     chunks: Vec<ChunkBuf>,
     /// The springs carried over a rebuild: those that hold anything, with
     /// the partner of each, `carry_start` per body (a touching pair's
@@ -213,15 +214,42 @@ impl VerletList {
         let rmax = r.iter().cloned().fold(0.0, f64::max);
         let skin = self.skin;
         self.grid.build(x, 2.0 * rmax + skin);
-        std::mem::swap(&mut self.start, &mut self.old_start);
-        std::mem::swap(&mut self.nbr, &mut self.old_nbr);
-        // Each chunk of bodies searches its cells in parallel into its own
-        // reusable buffer; the buffers are then concatenated in order, so the
-        // list is the same whatever the thread count.
+        if let Some((h, hw)) = &history {
+            // The springs that hold anything (any bit set, a signed zero
+            // too), set aside with their pairs, from the list they belong
+            // to (the one about to be replaced); the others are zero, as
+            // every new pair's starts.
+            let hw = *hw;
+            self.carry.clear();
+            self.carry_j.clear();
+            self.carry_start.clear();
+            if self.start.len() == n + 1 {
+                self.carry_start.push(0);
+                for i in 0..n {
+                    for a in self.start[i] as usize..self.start[i + 1] as usize {
+                        let s = &h[a * hw..(a + 1) * hw];
+                        if s.iter()
+                            .any(|v| (v.x.to_bits() | v.y.to_bits() | v.z.to_bits()) != 0)
+                        {
+                            self.carry_j.push(self.nbr[a]);
+                            self.carry.extend_from_slice(s);
+                        }
+                    }
+                    self.carry_start.push(self.carry_j.len() as u32);
+                }
+            }
+        }
+        // Chunks of bodies search their cells in parallel, a round of
+        // chunks at a time, each into its own reusable buffer; each round's
+        // buffers are then appended in order, so the list is the same
+        // whatever the thread count (and the round's size), and the
+        // buffers hold a round's pairs, not a second copy of the list.
         const CHUNK: usize = 256;
+        const ROUND: usize = 64;
         let nchunks = n.div_ceil(CHUNK);
-        if self.chunks.len() < nchunks {
-            self.chunks.resize_with(nchunks, Default::default);
+        if self.chunks.len() < nchunks.min(ROUND) {
+            self.chunks
+                .resize_with(nchunks.min(ROUND), Default::default);
         }
         let grid = &self.grid;
         let dims = grid.dims;
@@ -265,48 +293,30 @@ impl VerletList {
                 buf.touching.push(touching);
             }
         };
-        if nchunks > 1 {
-            self.chunks[..nchunks]
-                .par_iter_mut()
-                .enumerate()
-                .for_each(|(c, buf)| search(c, buf));
-        } else if nchunks == 1 {
-            search(0, &mut self.chunks[0]);
-        }
         self.start.clear();
         self.nbr.clear();
         self.touching.clear();
         self.start.push(0);
-        for buf in &self.chunks[..nchunks] {
-            self.touching.extend_from_slice(&buf.touching);
-            for &k in &buf.counts {
-                let last = *self.start.last().unwrap_or(&0);
-                self.start.push(last + k);
+        for first in (0..nchunks).step_by(ROUND) {
+            let m = ROUND.min(nchunks - first);
+            if m > 1 {
+                self.chunks[..m]
+                    .par_iter_mut()
+                    .enumerate()
+                    .for_each(|(c, buf)| search(first + c, buf));
+            } else {
+                search(first, &mut self.chunks[0]);
             }
-            self.nbr.extend_from_slice(&buf.nbr);
+            for buf in &self.chunks[..m] {
+                self.touching.extend_from_slice(&buf.touching);
+                for &k in &buf.counts {
+                    let last = *self.start.last().unwrap_or(&0);
+                    self.start.push(last + k);
+                }
+                self.nbr.extend_from_slice(&buf.nbr);
+            }
         }
         if let Some((h, hw)) = history {
-            // The springs that hold anything (any bit set, a signed zero
-            // too), set aside with their pairs; the others are zero, as
-            // every new pair's starts.
-            self.carry.clear();
-            self.carry_j.clear();
-            self.carry_start.clear();
-            if self.old_start.len() == n + 1 {
-                self.carry_start.push(0);
-                for i in 0..n {
-                    for a in self.old_start[i] as usize..self.old_start[i + 1] as usize {
-                        let s = &h[a * hw..(a + 1) * hw];
-                        if s.iter()
-                            .any(|v| (v.x.to_bits() | v.y.to_bits() | v.z.to_bits()) != 0)
-                        {
-                            self.carry_j.push(self.old_nbr[a]);
-                            self.carry.extend_from_slice(s);
-                        }
-                    }
-                    self.carry_start.push(self.carry_j.len() as u32);
-                }
-            }
             // The new list's springs in the same buffer.
             h.clear();
             h.resize(self.nbr.len() * hw, V3::zeros());
@@ -369,18 +379,17 @@ impl VerletList {
         for i in 0..n {
             self.rev_start[i + 1] += self.rev_start[i];
         }
-        // Scan pairs in order; reuse old_start as the cursor buffer.
-        self.old_start.clear();
-        self.old_start
-            .extend_from_slice(&self.rev_start[..n.max(1)]);
+        // Scan pairs in order, a cursor per body.
+        self.cursor.clear();
+        self.cursor.extend_from_slice(&self.rev_start[..n.max(1)]);
         for (k, &j) in self.nbr.iter().enumerate() {
             if self.rev_slot[k] != IN_BLOCK {
-                let slot = &mut self.old_start[j as usize];
+                let slot = &mut self.cursor[j as usize];
                 self.rev_slot[k] = *slot;
                 *slot += 1;
             }
         }
-        self.old_start.clear();
+        self.cursor.clear();
         self.x_ref.clear();
         self.x_ref.extend_from_slice(x);
         self.builds += 1;
