@@ -74,7 +74,6 @@ fn check_list(l: &VerletList, x: &[V3], r: &[f64], skin: f64, what: &str) {
     }
     let total: usize = want.iter().map(Vec::len).sum();
     assert_eq!((l.nbr.len(), l.pairs()), (total, total), "{what}");
-    let total_pairs = |l: &VerletList| l.nbr.len();
     // The blocks: contiguous, covering every body, their count the bed's
     // alone, each about an equal share of the pair work.
     let nb = block_count(n);
@@ -102,17 +101,20 @@ fn check_list(l: &VerletList, x: &[V3], r: &[f64], skin: f64, what: &str) {
     // order; a pair within a block has none.
     assert_eq!(l.rev_start.len(), n + 1, "{what}: rev_start");
     assert_eq!(l.rev_start[0], 0, "{what}");
-    assert_eq!(l.rev_slot.len(), total_pairs(l), "{what}");
+    // Slots are kept for the pairs across blocks only, the tail of each
+    // body's partners.
+    assert_eq!(l.cross_start.len(), n + 1, "{what}: cross_start");
+    assert_eq!(l.cross_slot.len(), l.slots(), "{what}: cross_slot");
     let mut slot_of = vec![usize::MAX; l.slots()];
     for i in 0..n {
         for k in l.start[i] as usize..l.start[i + 1] as usize {
             let j = l.nbr[k] as usize;
             let apart = !l.in_block || block(j) != block(i);
             if !apart {
-                assert_eq!(l.rev_slot[k], IN_BLOCK, "{what}: pair {i}-{j}");
+                assert_eq!(l.slot(i, k), IN_BLOCK, "{what}: pair {i}-{j}");
                 continue;
             }
-            let s = l.rev_slot[k] as usize;
+            let s = l.slot(i, k) as usize;
             assert!(
                 (l.rev_start[j] as usize..l.rev_start[j + 1] as usize).contains(&s),
                 "{what}: slot of pair {i}-{j}"

@@ -198,6 +198,17 @@ macro_rules! region_body {
             for i in range {
                 let (xi, ri) = (unsafe { *xs.get(i) }, radius[i]);
                 let vi = unsafe { *vp.get(i) };
+                // Bead i's pairs with a slot: its partners from `cross`
+                // on, their slots from `cross_slot[base]`.
+                let (cross, base) = nl.cross_of(i);
+                // SAFETY: a slot of bead i's (`VerletList::cross_of`).
+                let slot_of = |k: usize| {
+                    if k >= cross {
+                        unsafe { ld(&nl.cross_slot, base + k - cross) }
+                    } else {
+                        IN_BLOCK
+                    }
+                };
                 let mut f_i = V3::zeros();
                 let mut t_i = V3::zeros();
                 let mut p_i = 0.0;
@@ -234,7 +245,7 @@ macro_rules! region_body {
                                 if was {
                                     e_i += switching::<N>(&coef(), xn, i, j, rs, rs - r2.sqrt());
                                 }
-                                let slot = unsafe { ld(&nl.rev_slot, k) };
+                                let slot = slot_of(k);
                                 if slot != IN_BLOCK {
                                     let slot = slot as usize;
                                     unsafe { *fp.at(slot * st) = V3::zeros() };
@@ -285,7 +296,7 @@ macro_rules! region_body {
                     } else {
                         V3::zeros()
                     };
-                    let slot = unsafe { ld(&nl.rev_slot, k) };
+                    let slot = slot_of(k);
                     let k = contact_parts_then::<N, T, DAMP, CLAMP>(
                         &cc,
                         rs - r,

@@ -116,7 +116,7 @@ impl CellGrid {
     }
 }
 
-/// `rev_slot` of a pair summed where it is computed: both bodies in one
+/// The slot ([`VerletList::slot`]) of a pair summed where it is computed: both bodies in one
 /// block of a list that sums them so (see [`VerletList::blocks`]).
 pub const IN_BLOCK: u32 = u32::MAX;
 
@@ -138,17 +138,22 @@ pub fn block_count(n: usize) -> usize {
 /// The bodies are cut into `blocks` of contiguous bodies with about equal
 /// pair work, fixed by the list alone (never by the thread count). A pair
 /// of two bodies in one block is summed into both bodies' totals where it
-/// is computed, by whoever runs the block (`rev_slot` is `IN_BLOCK`); a
+/// is computed, by whoever runs the block (its slot is `IN_BLOCK`); a
 /// pair across blocks (or every pair, when `in_block` is off) has a slot of
 /// its own, in the reverse lists: for each body j, `rev_start[j]..
 /// rev_start[j + 1]` are the slots of the pairs where j is the second body,
-/// in ascending pair order, and pair k has slot `rev_slot[k]`.
+/// in ascending pair order, and pair k has slot [`VerletList::slot`]. A
+/// body's pairs across blocks are the tail of its ascending partners (those
+/// past its block's end), so their slots are kept for those pairs only:
+/// body i's are `cross_slot[cross_start[i]..cross_start[i + 1]]`, for its
+/// last `cross_start[i + 1] - cross_start[i]` partners.
 #[derive(Debug, Default, Clone)]
 pub struct VerletList {
     pub start: Vec<u32>,
     pub nbr: Vec<u32>,
     pub rev_start: Vec<u32>,
-    pub rev_slot: Vec<u32>,
+    pub cross_start: Vec<u32>,
+    pub cross_slot: Vec<u32>,
     /// Block boundaries: block `b` is bodies `blocks[b]..blocks[b + 1]`.
     pub blocks: Vec<u32>,
     /// Whether pairs within a block are summed where computed (no slot).
@@ -198,6 +203,29 @@ impl VerletList {
     /// Pairs with a slot of their own (across blocks, or all of them).
     pub fn slots(&self) -> usize {
         self.rev_start.last().copied().unwrap_or(0) as usize
+    }
+
+    /// Body i's first list slot whose pair has a slot of its own, and where
+    /// its slots begin in `cross_slot`: pair k of i has slot
+    /// `cross_slot[base + k - first]` when `k >= first`, else none.
+    #[inline(always)]
+    pub fn cross_of(&self, i: usize) -> (usize, usize) {
+        let (a, b) = (
+            self.cross_start[i] as usize,
+            self.cross_start[i + 1] as usize,
+        );
+        (self.start[i + 1] as usize - (b - a), a)
+    }
+
+    /// The slot of pair k, a pair of body i: `IN_BLOCK` for one summed
+    /// where it is computed.
+    pub fn slot(&self, i: usize, k: usize) -> u32 {
+        let (first, base) = self.cross_of(i);
+        if k >= first {
+            self.cross_slot[base + k - first]
+        } else {
+            IN_BLOCK
+        }
     }
 
     /// The pair pass's estimate of bead `i`'s work: a touching pair costs
@@ -362,30 +390,35 @@ impl VerletList {
         // Slots of the pairs summed apart, where each body is the second one.
         self.rev_start.clear();
         self.rev_start.resize(n + 1, 0);
-        self.rev_slot.clear();
-        self.rev_slot.resize(self.nbr.len(), IN_BLOCK);
+        self.cross_start.clear();
+        self.cross_start.resize(n + 1, 0);
         for b in 0..nb {
             let end = if self.in_block { self.blocks[b + 1] } else { 0 };
             let (lo, hi) = (self.blocks[b] as usize, self.blocks[b + 1] as usize);
-            for k in self.start[lo] as usize..self.start[hi] as usize {
-                let j = self.nbr[k];
-                if j >= end {
-                    self.rev_start[j as usize + 1] += 1;
-                    // Marked for the pass below.
-                    self.rev_slot[k] = 0;
+            for i in lo..hi {
+                for k in self.start[i] as usize..self.start[i + 1] as usize {
+                    let j = self.nbr[k];
+                    if j >= end {
+                        self.rev_start[j as usize + 1] += 1;
+                        self.cross_start[i + 1] += 1;
+                    }
                 }
             }
         }
         for i in 0..n {
             self.rev_start[i + 1] += self.rev_start[i];
+            self.cross_start[i + 1] += self.cross_start[i];
         }
-        // Scan pairs in order, a cursor per body.
+        // Scan pairs in order, a cursor per body; a body's pairs across
+        // blocks are the tail of its ascending partners.
         self.cursor.clear();
         self.cursor.extend_from_slice(&self.rev_start[..n.max(1)]);
-        for (k, &j) in self.nbr.iter().enumerate() {
-            if self.rev_slot[k] != IN_BLOCK {
-                let slot = &mut self.cursor[j as usize];
-                self.rev_slot[k] = *slot;
+        self.cross_slot.clear();
+        for i in 0..n {
+            let (first, _) = self.cross_of(i);
+            for k in first..self.start[i + 1] as usize {
+                let slot = &mut self.cursor[self.nbr[k] as usize];
+                self.cross_slot.push(*slot);
                 *slot += 1;
             }
         }

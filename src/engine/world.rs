@@ -108,7 +108,7 @@ pub struct World {
     pub(super) pending_maxd2: f64,
     /// Force on the second body of each listed pair across the list's
     /// blocks (under the study's kernels, of every pair), stored in
-    /// reverse-list order (slot `rev_slot[k]`), so each bead reads its
+    /// reverse-list order (slot `VerletList::slot`), so each bead reads its
     /// slots contiguously. With a rotating model, each slot is two vectors,
     /// the force and n × F_t (`2 k`, `2 k + 1`; see [`World::slot_width`]).
     /// A pair within a block has none: the pair pass adds it to both
@@ -119,7 +119,7 @@ pub struct World {
     /// is zero: the pair was apart, or the slot is fresh) and whether its
     /// shear spring may be non-zero (`HELD_SHEAR`). The pair pass reads it
     /// in order instead of the force slot itself (scattered, by
-    /// `rev_slot`), and touches nothing of a pair that is and was apart.
+    /// `VerletList::slot`), and touches nothing of a pair that is and was apart.
     pub(super) touch: Vec<u8>,
     /// Each bead's sums from the pair pass: its pairs within its block
     /// (as first body and as second), then its large bodies'. The gather

@@ -177,7 +177,7 @@ impl World {
                         on_i.map_or(V3::zeros(), |(f, _)| f)
                     };
                     // The gather subtracts the slot.
-                    unsafe { *fp.at(nl.rev_slot[k] as usize) = fj };
+                    unsafe { *fp.at(nl.slot(i, k) as usize) = fj };
                 }
                 unsafe {
                     *fo.at(i) = f_i;
