@@ -116,8 +116,9 @@ impl CellGrid {
     }
 }
 
-/// The slot ([`VerletList::slot`]) of a pair summed where it is computed: both bodies in one
-/// block of a list that sums them so (see [`VerletList::blocks`]).
+/// The slot ([`VerletList::slot`]) of a pair summed where it is computed:
+/// both bodies in one block of a list that sums them so (see
+/// [`VerletList::blocks`]).
 pub const IN_BLOCK: u32 = u32::MAX;
 
 /// Blocks of the beads a list cuts for a bed of `n`: one below

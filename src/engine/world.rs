@@ -119,7 +119,8 @@ pub struct World {
     /// is zero: the pair was apart, or the slot is fresh) and whether its
     /// shear spring may be non-zero (`HELD_SHEAR`). The pair pass reads it
     /// in order instead of the force slot itself (scattered, by
-    /// `VerletList::slot`), and touches nothing of a pair that is and was apart.
+    /// `VerletList::slot`), and touches nothing of a pair that is and was
+    /// apart.
     pub(super) touch: Vec<u8>,
     /// Each bead's sums from the pair pass: its pairs within its block
     /// (as first body and as second), then its large bodies'. The gather
