@@ -643,8 +643,6 @@ fn test_repeat_differs() -> Option<u32> {
         .ok()
 }
 
-/// The drag-law fit of a run's shot (`analysis::drag`), with depths from
-/// the local surface under the ball rather than the highest bead.
 /// `bed.xyz`: the prepared bed's beads, streamed from its bodies as they
 /// are, at the time its settle ended.
 fn write_bed(path: &Path, bed: &PreparedBed, side: f64) -> Result<(), StoreError> {
@@ -676,6 +674,8 @@ fn surface_offset(p: &Params, bed: &[BodyInit]) -> Option<f64> {
     Some(highest - surface)
 }
 
+/// The drag-law fit of a run's shot (`analysis::drag`), with depths from
+/// the local surface under the ball rather than the highest bead.
 fn drag_metrics(
     p: &Params,
     samples: &[engine::Sample],
