@@ -159,6 +159,10 @@ impl World {
                 };
                 let mut f_i = V3::zeros();
                 let mut p_i = 0.0;
+                // Every pair has a slot here (no sums within blocks): bead
+                // i's from `cross_slot[base]` on.
+                let (cross, base) = nl.cross_of(i);
+                debug_assert_eq!(cross, nl.start[i] as usize);
                 for k in nl.start[i] as usize..nl.start[i + 1] as usize {
                     let j = nl.nbr[k] as usize;
                     let rs = ri + radius[j];
@@ -177,7 +181,7 @@ impl World {
                         on_i.map_or(V3::zeros(), |(f, _)| f)
                     };
                     // The gather subtracts the slot.
-                    unsafe { *fp.at(nl.slot(i, k) as usize) = fj };
+                    unsafe { *fp.at(nl.cross_slot[base + k - cross] as usize) = fj };
                 }
                 unsafe {
                     *fo.at(i) = f_i;
