@@ -10,19 +10,20 @@
 #
 # Each binary runs scenarios/uehara.toml (Coulomb friction with rotation,
 # walls, the ball) on a generated bed of BEADS beads (default 10^6) in a
-# box scaled to keep the bed's depth (0.57 m for 10^6), 100 settle steps
-# and 100 shot steps on 1 thread, and a 400-bead run of the same scene
-# (its footprint); it prints both peak resident sets (GNU time's %M, MB of
-# 10^6 B), the run's wall time and the bytes per bead beyond the small
-# run. The peak is the stepping, which a whole settle and shot only repeat
-# for longer. A generated bed is loose (3.6 listed pairs per bead); with
-# --settled the bed is the settled 20 000-bead bed of
-# shared/bench/lammps-friction tiled side by side (k x k copies, k the
-# nearest to BEADS / 20 000's square root: 7 x 7 = 980 000 beads in a
-# 1.085 m box, 7.8 listed and 2.2 touching pairs per bead, as in the
-# impact-law runs), settled 110 steps and shot 100. The page cache is dropped first where that is allowed (a
-# binary copied just before it runs is mapped with more of its pages
-# resident); each small run is repeated and the larger figure kept.
+# box scaled to keep the bed's depth (0.57 m for 10^6), 110 settle steps
+# (the settle's time limit) and 100 shot steps on 1 thread, and a
+# 400-bead run of the same scene (its footprint); it prints both peak
+# resident sets (GNU time's %M, MB of 10^6 B), the run's wall time and
+# the bytes per bead beyond the small run. The peak is the stepping,
+# which a whole settle and shot only repeat for longer. A generated bed
+# is loose (3.6 listed pairs per bead); with --settled the bed is the
+# settled 20 000-bead bed of shared/bench/lammps-friction tiled side by
+# side (k x k copies, k the nearest to BEADS / 20 000's square root: 7 x 7
+# = 980 000 beads in a 1.085 m box, 7.8 listed and 2.2 touching pairs per
+# bead, as in the impact-law runs), settled and shot alike. The page
+# cache is dropped first where that is allowed (a binary copied just
+# before it runs is mapped with more of its pages resident); each small
+# run is repeated and the larger figure kept.
 set -euo pipefail
 BEADS=1000000
 SETTLED=
@@ -73,7 +74,7 @@ run() { # binary, beads, side, bed... -> "peak_KiB seconds"
     --set bed.count="$2" --set box.side="$3" "${SHORT[@]}" "${@:4}" >/dev/null 2>&1
   cat "$W/t"
 }
-echo "$BEADS beads${SETTLED:+ (the settled bed tiled)}, box $SIDE m, 100 + 100 steps, 1 thread; $(nproc) CPUs"
+echo "$BEADS beads${SETTLED:+ (the settled bed tiled)}, box $SIDE m, 110 + 100 steps, 1 thread; $(nproc) CPUs"
 for b in "$@"; do
   read -r s1 _ <<<"$(run "$b" 400 0.057)"
   read -r big secs <<<"$(run "$b" "$BEADS" "$SIDE" "${BED[@]}")"
