@@ -10,7 +10,7 @@ use std::ops::Range;
 use super::V3;
 use super::contact::{Normal, Tangential, contact_parts_then};
 use super::integrate::Scheme;
-use super::neighbor::IN_BLOCK;
+use super::neighbor::{IN_BLOCK, holds_any};
 use super::walls::wall_contacts;
 use super::world::{NO_SLOT, World};
 
@@ -661,15 +661,12 @@ macro_rules! region_body {
 }
 
 impl World {
-    /// Flag the pairs whose shear spring holds anything (any bit set, a
-    /// signed zero too: the pair pass writes it back to +0 when apart, as
-    /// it always did), e.g. carried over a list build.
+    /// Flag the pairs whose shear spring holds anything
+    /// ([`holds_any`]), e.g. carried over a list build.
     pub(super) fn mark_held_shear(&mut self) {
         let hw = self.needs.history_width.max(1);
         for (t, h) in self.touch.iter_mut().zip(self.shear.chunks_exact(hw)) {
-            if h.iter()
-                .any(|s| (s.x.to_bits() | s.y.to_bits() | s.z.to_bits()) != 0)
-            {
+            if holds_any(h) {
                 *t |= HELD_SHEAR;
             }
         }

@@ -121,6 +121,15 @@ impl CellGrid {
 /// [`VerletList::blocks`]).
 pub const IN_BLOCK: u32 = u32::MAX;
 
+/// Whether a pair's springs hold anything: any bit set, a signed zero too
+/// (the pair pass writes them back to +0 when the pair parts, so a −0 is a
+/// spring it computed). What a list build carries over, and what the
+/// world flags as held.
+pub fn holds_any(s: &[V3]) -> bool {
+    s.iter()
+        .any(|v| (v.x.to_bits() | v.y.to_bits() | v.z.to_bits()) != 0)
+}
+
 /// Blocks of the beads a list cuts for a bed of `n`: one below
 /// `order::SERIAL_BELOW` beads (they step serially), else at least 8 (up
 /// to 8 threads share the pair pass) and one per 65 536 beads beyond. It
@@ -257,9 +266,7 @@ impl VerletList {
                 for i in 0..n {
                     for a in self.start[i] as usize..self.start[i + 1] as usize {
                         let s = &h[a * hw..(a + 1) * hw];
-                        if s.iter()
-                            .any(|v| (v.x.to_bits() | v.y.to_bits() | v.z.to_bits()) != 0)
-                        {
+                        if holds_any(s) {
                             self.carry_j.push(self.nbr[a]);
                             self.carry.extend_from_slice(s);
                         }
