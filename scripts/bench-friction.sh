@@ -88,6 +88,9 @@ EOF
               --set stop.min_time=1e-5 --set stop.max_time=1e-5) ;;
   *) echo "shot, settle, hertz, mindlin or rolling, not $WHAT" >&2; exit 2 ;;
 esac
+# LAMMPS's skin is the scenario's (neighbor.skin, 3 mm where it sets
+# none), so both codes list the same pairs.
+SKIN=$(python3 -c "import sys, tomllib; print(tomllib.load(open(sys.argv[1], 'rb')).get('neighbor', {}).get('skin', 0.003))" "$SCEN")
 # ", per CPU s X" (particle-steps per CPU second of the whole process,
 # user + system, setup included: a second figure beside the wall clock's
 # on a shared machine; whether time stolen by other guests is charged to
@@ -101,10 +104,10 @@ u, s, m = open(sys.argv[1]).read().split()[-3:]
 print(", per CPU s %.3e, peak %d MB" % (int(sys.argv[2]) / (float(u) + float(s)), int(m) * 1024 // 1000000))
 PY
 }
-echo "$WHAT, $STEPS steps; $(nproc) CPUs; load $(cut -d' ' -f1-3 /proc/loadavg)"
+echo "$WHAT, $STEPS steps, skin $SKIN m; $(nproc) CPUs; load $(cut -d' ' -f1-3 /proc/loadavg)"
 for r in $(seq "$ROUNDS"); do
   ( cd "$W" && OMP_NUM_THREADS=1 /usr/bin/time -o "$W/rss" -f "%U %S %M" lmp -echo none -screen none -log "$W/lmp.log" \
-      -in "$DECK" -var DATA "$DATA" -var NSTEPS "$STEPS" >/dev/null )
+      -in "$DECK" -var DATA "$DATA" -var NSTEPS "$STEPS" -var skin "$SKIN" >/dev/null )
   python3 - "$W/lmp.log" <<'PY'
 import re, sys
 m = re.findall(r"Loop time of ([\d.e+-]+) on 1 procs for (\d+) steps with (\d+) atoms",

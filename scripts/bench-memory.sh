@@ -16,11 +16,12 @@
 # resident sets (GNU time's %M, MB of 10^6 B), the run's wall time and
 # the bytes per bead beyond the small run. The peak is the stepping,
 # which a whole settle and shot only repeat for longer. A generated bed
-# is loose (3.6 listed pairs per bead); with --settled the bed is the
+# is loose (3.6 listed pairs per bead at a 3 mm skin); with --settled the bed is the
 # settled 20 000-bead bed of shared/bench/lammps-friction tiled side by
 # side (k x k copies, k the nearest to BEADS / 20 000's square root: 7 x 7
-# = 980 000 beads in a 1.085 m box, 7.8 listed and 2.2 touching pairs per
-# bead, as in the impact-law runs), settled and shot alike. The page
+# = 980 000 beads in a 1.085 m box, 2.2 touching pairs per bead and, at
+# uehara.toml's 1 mm skin, 4.3 listed (7.8 at 3 mm), as in the impact-law
+# runs), settled and shot alike. The page
 # cache is dropped first where that is allowed (a binary copied just
 # before it runs is mapped with more of its pages resident); each small
 # run is repeated and the larger figure kept.
