@@ -10,12 +10,15 @@
 #
 # Each binary runs scenarios/uehara.toml (Coulomb friction with rotation,
 # walls, the ball) on a generated bed of BEADS beads (default 10^6) in a
-# box scaled to keep the bed's depth (0.57 m for 10^6), 110 settle steps
-# (the settle's time limit) and 100 shot steps on 1 thread, and a
+# box scaled to keep the bed's depth (0.57 m for 10^6), 1010 settle steps
+# (the settle's time limit) and 500 shot steps on 1 thread, and a
 # 400-bead run of the same scene (its footprint); it prints both peak
 # resident sets (GNU time's %M, MB of 10^6 B), the run's wall time and
-# the bytes per bead beyond the small run. The peak is the stepping,
-# which a whole settle and shot only repeat for longer. A generated bed
+# the bytes per bead beyond the small run. The peak is the stepping and
+# the list's rebuilds (a build's own buffers, the wall springs' second
+# buffer), which a whole settle and shot only repeat for longer; 210
+# steps saw too few builds (2026-12-25: 485 B per bead, 520 B in these
+# 1510). A generated bed
 # is loose (3.6 listed pairs per bead at a 3 mm skin); with --settled the bed is the
 # settled 20 000-bead bed of shared/bench/lammps-friction tiled side by
 # side (k x k copies, k the nearest to BEADS / 20 000's square root: 7 x 7
@@ -66,8 +69,8 @@ PY
   BED=(--set bed.file="$W/tiled.xyz")
   rm "$W/settled20k.xyz"
 fi
-SHORT=(--set settle.min_time=0.001 --set settle.max_time=0.0011
-       --set stop.min_time=0.001 --set stop.max_time=0.001)
+SHORT=(--set settle.min_time=0.01 --set settle.max_time=0.0101
+       --set stop.min_time=0.005 --set stop.max_time=0.005)
 sync; echo 1 > /proc/sys/vm/drop_caches 2>/dev/null || true
 run() { # binary, beads, side, bed... -> "peak_KiB seconds"
   rm -rf "$W/run"
@@ -75,7 +78,7 @@ run() { # binary, beads, side, bed... -> "peak_KiB seconds"
     --set bed.count="$2" --set box.side="$3" "${SHORT[@]}" "${@:4}" >/dev/null 2>&1
   cat "$W/t"
 }
-echo "$BEADS beads${SETTLED:+ (the settled bed tiled)}, box $SIDE m, 110 + 100 steps, 1 thread; $(nproc) CPUs"
+echo "$BEADS beads${SETTLED:+ (the settled bed tiled)}, box $SIDE m, 1010 + 500 steps, 1 thread; $(nproc) CPUs"
 for b in "$@"; do
   read -r s1 _ <<<"$(run "$b" 400 0.057)"
   read -r big secs <<<"$(run "$b" "$BEADS" "$SIDE" "${BED[@]}")"

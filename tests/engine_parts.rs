@@ -218,12 +218,21 @@ fn a_rebuild_keeps_the_history_of_pairs_that_stay_and_zeroes_new_ones() {
         // A first build has no old pairs: every value zero.
         assert_eq!(h.len(), l.pairs() * hw);
         assert!(h.iter().all(|v| *v == V3::zeros()));
-        // Mark each pair's values with its two bodies and their place.
+        // Mark the values of two pairs in three with their two bodies and
+        // their place; the others hold nothing (zero), as a pair apart does,
+        // so the marked ones have to move to be carried.
         let pair_of = |l: &VerletList, k: usize| {
             let i = l.start.partition_point(|&s| s as usize <= k) - 1;
             (i, l.nbr[k] as usize)
         };
-        let mark = |i: usize, j: usize, m: usize| V3::new(i as f64, j as f64, 1.0 + m as f64);
+        let holds = |i: usize, j: usize| !(i + j).is_multiple_of(3);
+        let mark = |i: usize, j: usize, m: usize| {
+            if holds(i, j) {
+                V3::new(i as f64, j as f64, 1.0 + m as f64)
+            } else {
+                V3::zeros()
+            }
+        };
         for (k, v) in h.iter_mut().enumerate() {
             let (i, j) = pair_of(&l, k / hw);
             *v = mark(i, j, k % hw);
@@ -240,7 +249,7 @@ fn a_rebuild_keeps_the_history_of_pairs_that_stay_and_zeroes_new_ones() {
             let (i, j) = pair_of(&l, k / hw);
             if old.contains(&(i, j)) {
                 assert_eq!(*v, mark(i, j, k % hw), "pair {i}-{j}, vector {}", k % hw);
-                kept += 1;
+                kept += holds(i, j) as usize;
             } else {
                 assert_eq!(*v, V3::zeros(), "new pair {i}-{j}");
                 fresh += 1;

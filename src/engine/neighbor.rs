@@ -180,10 +180,10 @@ pub struct VerletList {
     /// The chunk buffers of one round of a build's search (a round's
     /// worth of the list, not the whole list's).
     chunks: Vec<ChunkBuf>,
-    /// The springs carried over a rebuild: those that hold anything, with
-    /// the partner of each, `carry_start` per body (a touching pair's
-    /// worth, not a listed one's).
-    carry: Vec<V3>,
+    /// The pairs whose springs a rebuild carries over (those that hold
+    /// anything): the partner of each, `carry_start` per body. The springs
+    /// themselves wait at the front of the springs' own buffer (see
+    /// [`VerletList::build`]); both are emptied once the build is done.
     carry_j: Vec<u32>,
     carry_start: Vec<u32>,
 }
@@ -247,28 +247,31 @@ impl VerletList {
     /// Rebuild from positions `x` with radii `r`. When `history` is given
     /// (its vectors, `width` per pair), each pair that survives keeps its
     /// values and new pairs start at zero.
-    pub fn build(&mut self, x: &[V3], r: &[f64], history: Option<(&mut Vec<V3>, usize)>) {
+    pub fn build(&mut self, x: &[V3], r: &[f64], mut history: Option<(&mut Vec<V3>, usize)>) {
         let n = x.len();
         let rmax = r.iter().cloned().fold(0.0, f64::max);
         let skin = self.skin;
         self.grid.build(x, 2.0 * rmax + skin);
-        if let Some((h, hw)) = &history {
+        if let Some((h, hw)) = &mut history {
             // The springs that hold anything (any bit set, a signed zero
-            // too), set aside with their pairs, from the list they belong
-            // to (the one about to be replaced); the others are zero, as
-            // every new pair's starts.
+            // too), moved in order to the front of their buffer, with their
+            // pairs set aside from the list they belong to (the one about to
+            // be replaced); the others are zero, as every new pair's starts.
+            // A copy of them would be a touching pair's springs per bead
+            // more at every build (some 60 B per bead in a dense bed).
             let hw = *hw;
-            self.carry.clear();
             self.carry_j.clear();
             self.carry_start.clear();
             if self.start.len() == n + 1 {
                 self.carry_start.push(0);
                 for i in 0..n {
                     for a in self.start[i] as usize..self.start[i + 1] as usize {
-                        let s = &h[a * hw..(a + 1) * hw];
-                        if holds_any(s) {
+                        if holds_any(&h[a * hw..(a + 1) * hw]) {
+                            let m = self.carry_j.len();
+                            if m < a {
+                                h.copy_within(a * hw..(a + 1) * hw, m * hw);
+                            }
                             self.carry_j.push(self.nbr[a]);
-                            self.carry.extend_from_slice(s);
                         }
                     }
                     self.carry_start.push(self.carry_j.len() as u32);
@@ -353,31 +356,67 @@ impl VerletList {
             }
         }
         if let Some((h, hw)) = history {
-            // The new list's springs in the same buffer.
-            h.clear();
-            h.resize(self.nbr.len() * hw, V3::zeros());
+            // The carried pairs the new list no longer has (none in a run:
+            // a pair holding anything touched a step ago, well within the
+            // skin) are dropped, the rest moved up in order.
             if !self.carry_start.is_empty() {
+                let (mut w, mut os) = (0, 0);
                 for i in 0..n {
-                    let (os, oe) = (
-                        self.carry_start[i] as usize,
-                        self.carry_start[i + 1] as usize,
-                    );
-                    let (ns, ne) = (self.start[i] as usize, self.start[i + 1] as usize);
-                    let (mut a, mut b) = (os, ns);
+                    let oe = self.carry_start[i + 1] as usize;
+                    self.carry_start[i] = w as u32;
+                    let (mut a, mut b) = (os, self.start[i] as usize);
+                    let ne = self.start[i + 1] as usize;
                     while a < oe && b < ne {
                         match self.carry_j[a].cmp(&self.nbr[b]) {
                             std::cmp::Ordering::Less => a += 1,
                             std::cmp::Ordering::Greater => b += 1,
                             std::cmp::Ordering::Equal => {
-                                h[b * hw..(b + 1) * hw]
-                                    .copy_from_slice(&self.carry[a * hw..(a + 1) * hw]);
-                                a += 1;
-                                b += 1;
+                                if w < a {
+                                    self.carry_j[w] = self.carry_j[a];
+                                    h.copy_within(a * hw..(a + 1) * hw, w * hw);
+                                }
+                                (w, a, b) = (w + 1, a + 1, b + 1);
                             }
                         }
                     }
+                    os = oe;
+                }
+                self.carry_start[n] = w as u32;
+                self.carry_j.truncate(w);
+            }
+            // The new list's springs in the same buffer, filled from its end:
+            // the carried springs wait at its front in the pairs' order, and
+            // each one's new slot is at or past its place there (every
+            // carried pair before it is listed again), so no spring is
+            // written over before it is read.
+            let len = self.nbr.len() * hw;
+            let mut c = self.carry_j.len();
+            if h.len() < len {
+                h.resize(len, V3::zeros());
+            }
+            if c == 0 {
+                h[..len].fill(V3::zeros());
+            } else {
+                for i in (0..n).rev() {
+                    let os = self.carry_start[i] as usize;
+                    debug_assert_eq!(c, self.carry_start[i + 1] as usize);
+                    for b in (self.start[i] as usize..self.start[i + 1] as usize).rev() {
+                        if c > os && self.carry_j[c - 1] == self.nbr[b] {
+                            c -= 1;
+                            assert!(c <= b, "a carried spring would be overwritten");
+                            if c < b {
+                                h.copy_within(c * hw..(c + 1) * hw, b * hw);
+                            }
+                        } else {
+                            h[b * hw..(b + 1) * hw].fill(V3::zeros());
+                        }
+                    }
+                    assert_eq!(c, os, "a pair holding a spring is not listed again");
                 }
             }
+            h.truncate(len);
+            self.carry_j = Vec::new();
+            self.carry_start = Vec::new();
         }
         // Blocks of about equal pair work.
         let nb = block_count(n);
