@@ -18,8 +18,8 @@
 # the list's rebuilds (a build's own buffers, the wall springs' second
 # buffer), which a whole settle and shot only repeat for longer; 210
 # steps saw too few builds (2026-12-25: 485 B per bead, 520 B in these
-# 1510). A generated bed
-# is loose (3.6 listed pairs per bead at a 3 mm skin); with --settled the bed is the
+# 1510). A generated bed is loose (3.6 listed pairs per bead at a 3 mm
+# skin); with --settled the bed is the
 # settled 20 000-bead bed of shared/bench/lammps-friction tiled side by
 # side (k x k copies, k the nearest to BEADS / 20 000's square root: 7 x 7
 # = 980 000 beads in a 1.085 m box, 2.2 touching pairs per bead and, at

@@ -356,33 +356,32 @@ impl VerletList {
             }
         }
         if let Some((h, hw)) = history {
-            // The carried pairs the new list no longer has (none in a run:
-            // a pair holding anything touched a step ago, well within the
-            // skin) are dropped, the rest moved up in order.
+            // Each carried pair's slot in the new list (reusing `carry_j`);
+            // the pairs the new list no longer has (none in a run: a pair
+            // holding anything touched a step ago, well within the skin)
+            // are dropped, the rest moved up in order.
+            let mut m = 0;
             if !self.carry_start.is_empty() {
-                let (mut w, mut os) = (0, 0);
                 for i in 0..n {
-                    let oe = self.carry_start[i + 1] as usize;
-                    self.carry_start[i] = w as u32;
-                    let (mut a, mut b) = (os, self.start[i] as usize);
-                    let ne = self.start[i + 1] as usize;
+                    let (mut a, oe) = (
+                        self.carry_start[i] as usize,
+                        self.carry_start[i + 1] as usize,
+                    );
+                    let (mut b, ne) = (self.start[i] as usize, self.start[i + 1] as usize);
                     while a < oe && b < ne {
                         match self.carry_j[a].cmp(&self.nbr[b]) {
                             std::cmp::Ordering::Less => a += 1,
                             std::cmp::Ordering::Greater => b += 1,
                             std::cmp::Ordering::Equal => {
-                                if w < a {
-                                    self.carry_j[w] = self.carry_j[a];
-                                    h.copy_within(a * hw..(a + 1) * hw, w * hw);
+                                if m < a {
+                                    h.copy_within(a * hw..(a + 1) * hw, m * hw);
                                 }
-                                (w, a, b) = (w + 1, a + 1, b + 1);
+                                self.carry_j[m] = b as u32;
+                                (m, a, b) = (m + 1, a + 1, b + 1);
                             }
                         }
                     }
-                    os = oe;
                 }
-                self.carry_start[n] = w as u32;
-                self.carry_j.truncate(w);
             }
             // The new list's springs in the same buffer, filled from its end:
             // the carried springs wait at its front in the pairs' order, and
@@ -390,30 +389,20 @@ impl VerletList {
             // carried pair before it is listed again), so no spring is
             // written over before it is read.
             let len = self.nbr.len() * hw;
-            let mut c = self.carry_j.len();
             if h.len() < len {
                 h.resize(len, V3::zeros());
             }
-            if c == 0 {
-                h[..len].fill(V3::zeros());
-            } else {
-                for i in (0..n).rev() {
-                    let os = self.carry_start[i] as usize;
-                    debug_assert_eq!(c, self.carry_start[i + 1] as usize);
-                    for b in (self.start[i] as usize..self.start[i + 1] as usize).rev() {
-                        if c > os && self.carry_j[c - 1] == self.nbr[b] {
-                            c -= 1;
-                            assert!(c <= b, "a carried spring would be overwritten");
-                            if c < b {
-                                h.copy_within(c * hw..(c + 1) * hw, b * hw);
-                            }
-                        } else {
-                            h[b * hw..(b + 1) * hw].fill(V3::zeros());
-                        }
-                    }
-                    assert_eq!(c, os, "a pair holding a spring is not listed again");
+            let mut done = self.nbr.len();
+            for c in (0..m).rev() {
+                let b = self.carry_j[c] as usize;
+                assert!(c <= b, "a carried spring would be overwritten");
+                h[(b + 1) * hw..done * hw].fill(V3::zeros());
+                if c < b {
+                    h.copy_within(c * hw..(c + 1) * hw, b * hw);
                 }
+                done = b;
             }
+            h[..done * hw].fill(V3::zeros());
             h.truncate(len);
             self.carry_j = Vec::new();
             self.carry_start = Vec::new();
